@@ -1,1 +1,12 @@
-pub fn placeholder() {}
+//! progauto-core: the per-cycle mathematics of progressive automation (Dimeas et al.,
+//! "Kinesthetic Guidance Utilizing DMP Synchronization and Assistive Virtual Fixtures for
+//! Progressive Automation"). Pure Rust on nalgebra; no Python.
+
+pub mod dmp;
+pub mod error;
+pub mod params;
+pub mod quaternion;
+
+pub use dmp::CartesianDmp;
+pub use error::{Error, Result};
+pub use params::{Params, SyncLaw};

@@ -1,0 +1,465 @@
+//! Every parameter of the method in one type, with the values of the paper's Sec. 3 as
+//! defaults. Each field's doc gives the paper's symbol and the unit. [`Params::validate`]
+//! rejects values out of range and checks the conditions the passivity proof needs
+//! (`x_bar > 2 delta_t`, `mu_c > 1`, `D_0` positive definite).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+
+/// How the temporal scaling of (7) is integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SyncLaw {
+    /// Adapt the phase rate `sigma = tau_s / tau` toward `xi + delta` (the equilibrium of
+    /// (7)), with the speed-up bounded by `max_speedup` and `|sigma-dot|` bounded by
+    /// `max_phase_accel`. Agrees with (7) to first order near `tau = tau_s`.
+    PhaseRate,
+    /// Eq. (7) as printed, integrated on `tau` (explicit Euler), with no bound. Kept so that
+    /// the difference can be shown.
+    Printed,
+}
+
+/// Parameters of the progressive-automation controller. Defaults are the paper's (Sec. 3)
+/// where it gives a value; the others are documented choices.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Params {
+    // ---- DMP (1)-(6), appendix A ----
+    /// `alpha_y` of (1), (3), 1/s-scaled gain (dimensionless with tau). Paper: 10.
+    pub alpha_y: f64,
+    /// `beta_y` of (1), (3). Paper: alpha_y / 4 (critically damped).
+    pub beta_y: f64,
+    /// `alpha_x` of the canonical system (6). Paper: 1.
+    pub alpha_x: f64,
+    /// `N`, number of Gaussian kernels per forcing term (not in the paper; chosen from
+    /// the measured error curve in the `dmp` module docs).
+    pub n_kernels: usize,
+    /// Kernel width as a multiple of the spacing between neighbouring centres (sigma_i =
+    /// `kernel_overlap` * (c_i - c_{i+1})), dimensionless.
+    pub kernel_overlap: f64,
+
+    // ---- synchronisation (7)-(9) ----
+    /// `n_y` of (8), intensity of synchronisation. Paper: 100.
+    pub n_y: f64,
+    /// `a_tau` of (7), 1/s. Paper: 100.
+    pub a_tau: f64,
+    /// `delta` of (7), dimensionless. Paper: 1e-4.
+    pub delta: f64,
+    /// Deadband on the position error used in (8), m. Paper: 8 mm.
+    pub deadband_position_m: f64,
+    /// Deadband on the orientation error angle theta_e used in (8), rad. Paper: 5 deg.
+    pub deadband_orientation_rad: f64,
+    /// Diagonal of `M` in (8). `None` means `M_6` of (23) built from `r_bar`, `theta_bar`
+    /// (the paper's choice). Position-only synchronisation: zeros in the last three.
+    pub sync_weights: Option<[f64; 6]>,
+    /// Integration of (7): see [`SyncLaw`].
+    pub sync_law: SyncLaw,
+    /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
+    pub max_speedup: f64,
+    /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
+    /// `1/max_phase_accel` s, so the reference decelerates at most about
+    /// `max_phase_accel * |v_nominal|`.
+    pub max_phase_accel: f64,
+
+    // ---- virtual fixture (12)-(23) ----
+    /// `r_bar`, fixture radius in position, m. Paper: 0.02.
+    pub r_bar: f64,
+    /// `theta_bar`, fixture radius in orientation, rad. Paper: 10 deg.
+    pub theta_bar: f64,
+    /// `k_vf`, fixture gain of (19), J (the potential U is dimensionless). Paper: 0.1.
+    pub k_vf: f64,
+    /// Switch the virtual fixtures off (the paper's Fig. 7 comparison).
+    pub fixtures_enabled: bool,
+
+    // ---- variable stiffness (24)-(26) ----
+    /// `lambda_1` of (26), m. Paper: 0.02.
+    pub lambda_1: f64,
+    /// `lambda_2` of (26), N^3. Paper: 10.
+    pub lambda_2: f64,
+    /// `gamma_1` of (26), 1/m (weights torques against forces). Paper: 3.
+    pub gamma_1: f64,
+    /// `gamma_2` of (26), m (weights eps_e against position error). Paper: 0.1.
+    pub gamma_2: f64,
+    /// `f_r` of (26), s. Paper: 4.
+    pub f_r: f64,
+    /// `f_min` of (26), 1/s. Paper: 0.01.
+    pub f_min: f64,
+    /// `k_T` of (24), maximum translational stiffness, N/m. Paper: 2000.
+    pub k_t: f64,
+    /// `k_R` of (24), maximum rotational stiffness, Nm/rad. Paper: 100.
+    pub k_r: f64,
+    /// `kappa(0)` of (25). Paper: 0.
+    pub kappa_0: f64,
+
+    // ---- energy tank (31)-(35), (A3)-(A6) ----
+    /// `mu_c` of (31), > 1. Paper: 20.
+    pub mu_c: f64,
+    /// `x_bar_t`, tank capacity, J. Paper: 10.
+    pub x_bar: f64,
+    /// `x_t(0)`, initial tank level, J. Paper: 0.2.
+    pub x_t0: f64,
+    /// `delta_t` of (A4)-(A6), J. Paper: 0.1.
+    pub delta_t: f64,
+    /// `delta_v` of (A5)-(A6), W. Paper: 0.5.
+    pub delta_v: f64,
+
+    // ---- damping of (30) ----
+    /// Damping ratio of the double-diagonalisation design for (kappa K, Lambda_x).
+    pub damping_ratio: f64,
+    /// Diagonal of the damping floor `D_0` added to `D` (translational part), N s/m. Also
+    /// the free-guidance damping of the first demonstration, F_tau = -D_0 v.
+    pub d0_translation: f64,
+    /// Diagonal of `D_0`, rotational part, N m s/rad.
+    pub d0_rotation: f64,
+    /// Recompute `D` every this many cycles (1 = every cycle), or sooner when kappa moved
+    /// by more than `damping_kappa_threshold`. `D` stays positive definite in between.
+    pub damping_update_period: u32,
+    /// Change of kappa that forces a recomputation of `D`.
+    pub damping_kappa_threshold: f64,
+
+    // ---- teaching supervisor ----
+    /// Segment-end test of the DMP in autonomy (Sec. 3), position, m. Paper: 1e-4.
+    pub goal_tolerance_m: f64,
+    /// Segment-end test in autonomy, orientation angle, rad. Paper: 1e-3.
+    pub goal_tolerance_rad: f64,
+    /// Autonomy is left when kappa falls below this value (hysteresis; entered at 1).
+    pub autonomy_exit_kappa: f64,
+    /// Time the supervisor waits for the gripper before the next autonomous segment, s.
+    pub gripper_dwell_s: f64,
+    /// Capacity of each demonstration buffer, samples (one per control cycle).
+    pub recording_capacity: usize,
+    /// Largest number of segments in a task cycle.
+    pub max_segments: usize,
+
+    // ---- task-space mapping ----
+    /// Joint damping applied in the null space of a redundant arm, N m s/rad.
+    pub null_space_damping: f64,
+    /// Smallest eigenvalue accepted for `J M^-1 J^T` (1/kg); below it the inverse is damped
+    /// and the singularity flag is raised.
+    pub singularity_threshold: f64,
+}
+
+impl Default for Params {
+    fn default() -> Self {
+        Self {
+            alpha_y: 10.0,
+            beta_y: 2.5,
+            alpha_x: 1.0,
+            n_kernels: 30,
+            kernel_overlap: 0.5,
+            n_y: 100.0,
+            a_tau: 100.0,
+            delta: 1e-4,
+            deadband_position_m: 0.008,
+            deadband_orientation_rad: 5f64.to_radians(),
+            sync_weights: None,
+            sync_law: SyncLaw::PhaseRate,
+            max_speedup: 2.0,
+            max_phase_accel: 10.0,
+            r_bar: 0.02,
+            theta_bar: 10f64.to_radians(),
+            k_vf: 0.1,
+            fixtures_enabled: true,
+            lambda_1: 0.02,
+            lambda_2: 10.0,
+            gamma_1: 3.0,
+            gamma_2: 0.1,
+            f_r: 4.0,
+            f_min: 0.01,
+            k_t: 2000.0,
+            k_r: 100.0,
+            kappa_0: 0.0,
+            mu_c: 20.0,
+            x_bar: 10.0,
+            x_t0: 0.2,
+            delta_t: 0.1,
+            delta_v: 0.5,
+            damping_ratio: 1.0,
+            d0_translation: 10.0,
+            d0_rotation: 0.5,
+            damping_update_period: 1,
+            damping_kappa_threshold: 0.01,
+            goal_tolerance_m: 1e-4,
+            goal_tolerance_rad: 1e-3,
+            autonomy_exit_kappa: 0.8,
+            gripper_dwell_s: 0.5,
+            recording_capacity: 60_000,
+            max_segments: 16,
+            null_space_damping: 2.0,
+            singularity_threshold: 1e-4,
+        }
+    }
+}
+
+/// Upper bound on the number of kernels (fixed-size storage keeps the step allocation-free).
+pub const MAX_KERNELS: usize = 256;
+
+fn positive(name: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value,
+            allowed: "finite and > 0",
+        })
+    }
+}
+
+fn non_negative(name: &'static str, value: f64) -> Result<()> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value,
+            allowed: "finite and >= 0",
+        })
+    }
+}
+
+fn within(name: &'static str, value: f64, lo: f64, hi: f64, allowed: &'static str) -> Result<()> {
+    if value.is_finite() && value >= lo && value <= hi {
+        Ok(())
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value,
+            allowed,
+        })
+    }
+}
+
+impl Params {
+    /// Checks every value, and the conditions Theorem 1 and (A4)-(A6) need.
+    pub fn validate(&self) -> Result<()> {
+        positive("alpha_y", self.alpha_y)?;
+        positive("beta_y", self.beta_y)?;
+        positive("alpha_x", self.alpha_x)?;
+        if self.n_kernels < 2 || self.n_kernels > MAX_KERNELS {
+            return Err(Error::InvalidParameter {
+                name: "n_kernels",
+                value: self.n_kernels as f64,
+                allowed: "an integer in [2, 256]",
+            });
+        }
+        within(
+            "kernel_overlap",
+            self.kernel_overlap,
+            0.1,
+            5.0,
+            "in [0.1, 5]",
+        )?;
+        non_negative("n_y", self.n_y)?;
+        positive("a_tau", self.a_tau)?;
+        within("delta", self.delta, 1e-12, 0.5, "in [1e-12, 0.5]")?;
+        non_negative("deadband_position_m", self.deadband_position_m)?;
+        within(
+            "deadband_orientation_rad",
+            self.deadband_orientation_rad,
+            0.0,
+            std::f64::consts::PI,
+            "in [0, pi]",
+        )?;
+        if let Some(m) = &self.sync_weights {
+            for &w in m {
+                non_negative("sync_weights", w)?;
+            }
+        }
+        within("max_speedup", self.max_speedup, 1.0, 100.0, "in [1, 100]")?;
+        positive("max_phase_accel", self.max_phase_accel)?;
+        positive("r_bar", self.r_bar)?;
+        if !(self.theta_bar > 0.0 && self.theta_bar < std::f64::consts::PI) {
+            return Err(Error::InvalidParameter {
+                name: "theta_bar",
+                value: self.theta_bar,
+                allowed: "in (0, pi) rad",
+            });
+        }
+        non_negative("k_vf", self.k_vf)?;
+        positive("lambda_1", self.lambda_1)?;
+        positive("lambda_2", self.lambda_2)?;
+        non_negative("gamma_1", self.gamma_1)?;
+        non_negative("gamma_2", self.gamma_2)?;
+        positive("f_r", self.f_r)?;
+        positive("f_min", self.f_min)?;
+        non_negative("k_t", self.k_t)?;
+        non_negative("k_r", self.k_r)?;
+        within("kappa_0", self.kappa_0, 0.0, 1.0, "in [0, 1]")?;
+        if !(self.mu_c.is_finite() && self.mu_c > 1.0) {
+            return Err(Error::InvalidParameter {
+                name: "mu_c",
+                value: self.mu_c,
+                allowed: "finite and > 1 (Theorem 1 needs mu_c > 1)",
+            });
+        }
+        positive("x_bar", self.x_bar)?;
+        positive("delta_t", self.delta_t)?;
+        positive("delta_v", self.delta_v)?;
+        if !(self.x_bar > 2.0 * self.delta_t) {
+            return Err(Error::InvalidParameter {
+                name: "x_bar",
+                value: self.x_bar,
+                allowed:
+                    "> 2 delta_t (otherwise (A4)-(A6) violate (35) and the tank creates energy)",
+            });
+        }
+        within("x_t0", self.x_t0, 0.0, self.x_bar, "in [0, x_bar]")?;
+        positive("damping_ratio", self.damping_ratio)?;
+        if !(self.d0_translation.is_finite() && self.d0_translation > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "d0_translation",
+                value: self.d0_translation,
+                allowed: "finite and > 0 (D_0 must be positive definite)",
+            });
+        }
+        if !(self.d0_rotation.is_finite() && self.d0_rotation > 0.0) {
+            return Err(Error::InvalidParameter {
+                name: "d0_rotation",
+                value: self.d0_rotation,
+                allowed: "finite and > 0 (D_0 must be positive definite)",
+            });
+        }
+        if self.damping_update_period == 0 || self.damping_update_period > 1000 {
+            return Err(Error::InvalidParameter {
+                name: "damping_update_period",
+                value: f64::from(self.damping_update_period),
+                allowed: "an integer in [1, 1000] cycles",
+            });
+        }
+        within(
+            "damping_kappa_threshold",
+            self.damping_kappa_threshold,
+            0.0,
+            1.0,
+            "in [0, 1]",
+        )?;
+        positive("goal_tolerance_m", self.goal_tolerance_m)?;
+        positive("goal_tolerance_rad", self.goal_tolerance_rad)?;
+        within(
+            "autonomy_exit_kappa",
+            self.autonomy_exit_kappa,
+            0.0,
+            1.0 - 1e-9,
+            "in [0, 1)",
+        )?;
+        within(
+            "gripper_dwell_s",
+            self.gripper_dwell_s,
+            0.0,
+            60.0,
+            "in [0, 60] s",
+        )?;
+        if self.recording_capacity < 16 || self.recording_capacity > 50_000_000 {
+            return Err(Error::InvalidParameter {
+                name: "recording_capacity",
+                value: self.recording_capacity as f64,
+                allowed: "an integer in [16, 5e7] samples",
+            });
+        }
+        if self.max_segments == 0 || self.max_segments > 1024 {
+            return Err(Error::InvalidParameter {
+                name: "max_segments",
+                value: self.max_segments as f64,
+                allowed: "an integer in [1, 1024]",
+            });
+        }
+        non_negative("null_space_damping", self.null_space_damping)?;
+        positive("singularity_threshold", self.singularity_threshold)?;
+        Ok(())
+    }
+
+    /// `m_p = r_bar^2` of (22).
+    #[must_use]
+    pub fn m_p(&self) -> f64 {
+        self.r_bar * self.r_bar
+    }
+
+    /// `m_o = 1 - cos(theta_bar / 2)` of (22).
+    #[must_use]
+    pub fn m_o(&self) -> f64 {
+        1.0 - (self.theta_bar / 2.0).cos()
+    }
+
+    /// Diagonal of `M_6 = diag(2/m_p I_3, 1/(2 m_o) I_3)` of (23).
+    #[must_use]
+    pub fn m6(&self) -> [f64; 6] {
+        let a = 2.0 / self.m_p();
+        let b = 1.0 / (2.0 * self.m_o());
+        [a, a, a, b, b, b]
+    }
+
+    /// Diagonal of `M` used in (8).
+    #[must_use]
+    pub fn sync_m(&self) -> [f64; 6] {
+        self.sync_weights.unwrap_or_else(|| self.m6())
+    }
+
+    /// JSON text of the parameters.
+    pub fn to_json(&self) -> String {
+        // Serialising plain numbers and options cannot fail.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Parses and validates parameters from JSON (missing fields take their default).
+    pub fn from_json(text: &str) -> Result<Self> {
+        let p: Params = serde_json::from_str(text).map_err(|e| Error::SkillFormat {
+            reason: format!("parameters JSON: {e}"),
+        })?;
+        p.validate()?;
+        Ok(p)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_the_papers_and_valid() {
+        let p = Params::default();
+        p.validate().unwrap();
+        assert_eq!(p.n_y, 100.0);
+        assert_eq!(p.k_t, 2000.0);
+        assert_eq!(p.mu_c, 20.0);
+        assert!((p.m6()[0] - 5000.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn proof_conditions_are_checked() {
+        let mut p = Params::default();
+        p.x_bar = 0.15; // < 2 delta_t
+        p.x_t0 = 0.1;
+        assert!(matches!(
+            p.validate(),
+            Err(Error::InvalidParameter { name: "x_bar", .. })
+        ));
+        let mut p = Params::default();
+        p.mu_c = 1.0;
+        assert!(matches!(
+            p.validate(),
+            Err(Error::InvalidParameter { name: "mu_c", .. })
+        ));
+        let mut p = Params::default();
+        p.d0_rotation = 0.0;
+        assert!(matches!(
+            p.validate(),
+            Err(Error::InvalidParameter {
+                name: "d0_rotation",
+                ..
+            })
+        ));
+        let mut p = Params::default();
+        p.k_vf = f64::NAN;
+        assert!(p.validate().is_err());
+    }
+
+    #[test]
+    fn json_roundtrip_is_exact() {
+        let mut p = Params::default();
+        p.theta_bar = 0.1234567890123456789;
+        let back = Params::from_json(&p.to_json()).unwrap();
+        assert_eq!(back, p);
+    }
+}
