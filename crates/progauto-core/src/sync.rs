@@ -1,0 +1,218 @@
+//! Temporal synchronisation (7)-(9): the DMP speeds up or slows down to stay in step with
+//! the person.
+//!
+//! ```text
+//! xi = 1 + n_y x~_db^T M v_d                                          (8)
+//! tau-dot = a_tau (tau_s / (xi + delta) - tau)   if xi > 0
+//!           a_tau (tau_s / delta - tau)          otherwise             (7)
+//! ```
+//!
+//! `x~_db` is the tracking error (9) passed through the continuous deadband of Sec. 3:
+//! the position part shrunk by 8 mm, the orientation part `eps_e` shrunk by
+//! `sin(2.5 deg)` (the deadband applies to `theta_e = 2 asin|eps_e|`).
+//!
+//! # Phase-rate law (default)
+//!
+//! (7) is close to a switch: whenever `xi <= 0`, `tau` heads for `1e4 tau_s` in
+//! milliseconds, the reference stops within about a millisecond and the feedforward
+//! `Lambda_x v_d-dot'` asks for kilonewtons; with `xi` large, `tau -> 0` and explicit
+//! integration diverges. [`SyncLaw::PhaseRate`] adapts the relative phase rate
+//! `sigma = tau_s / tau` instead:
+//!
+//! ```text
+//! sigma* = clamp(max(xi, 0) + delta, delta, sigma_max)
+//! sigma-dot = clamp(a_tau (sigma* - sigma), -sigma_dot_max, sigma_dot_max)
+//! ```
+//!
+//! Same equilibrium `tau = tau_s / (xi + delta)` (up to the speed-up bound), the same
+//! first-order dynamics near `tau_s` (linearising (7) in `1/tau` gives
+//! `d(1/tau)/dt = a_tau (1/tau* - 1/tau)`), but a bounded rate everywhere: a pause
+//! decelerates the reference at no more than `sigma_dot_max |v_nominal|`.
+
+use nalgebra::Vector6;
+
+use crate::params::{Params, SyncLaw};
+
+/// Synchroniser state: the relative phase rate `sigma = tau_s / tau` and `tau_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseClock {
+    /// `tau_s`, s.
+    pub tau_s: f64,
+    /// `tau`, s.
+    pub tau: f64,
+    /// `d tau / dt` of the last update.
+    pub tau_dot: f64,
+    /// `d(1/tau)/dt` of the last update, 1/s^2.
+    pub s_dot: f64,
+}
+
+impl PhaseClock {
+    /// `tau = tau_s`, at rest.
+    #[must_use]
+    pub fn new(tau_s: f64) -> Self {
+        Self {
+            tau_s,
+            tau: tau_s,
+            tau_dot: 0.0,
+            s_dot: 0.0,
+        }
+    }
+
+    /// Phase rate `s = 1/tau`, 1/s.
+    #[inline]
+    #[must_use]
+    pub fn rate(&self) -> f64 {
+        1.0 / self.tau
+    }
+
+    /// `d(1/tau)/dt` over the last update (the difference quotient of the phase rate, so
+    /// that the reference acceleration is consistent with the integrated rate).
+    #[inline]
+    #[must_use]
+    pub fn rate_dot(&self) -> f64 {
+        self.s_dot
+    }
+
+    /// Relative phase rate `sigma = tau_s / tau` (1 = as demonstrated).
+    #[inline]
+    #[must_use]
+    pub fn sigma(&self) -> f64 {
+        self.tau_s / self.tau
+    }
+
+    /// Advances the clock by `dt` for the synchronisation signal `xi` of (8). Sets
+    /// `tau_dot` (used for the reference acceleration of this cycle) and updates `tau`.
+    pub fn update(&mut self, xi: f64, dt: f64, p: &Params) {
+        match p.sync_law {
+            SyncLaw::Printed => {
+                // (7) as printed, explicit Euler on tau, kept positive.
+                let target = if xi > 0.0 {
+                    self.tau_s / (xi + p.delta)
+                } else {
+                    self.tau_s / p.delta
+                };
+                self.tau_dot = p.a_tau * (target - self.tau);
+                let next = self.tau + dt * self.tau_dot;
+                let floor = 1e-9 * self.tau_s;
+                let next = if next > floor { next } else { floor };
+                self.tau_dot = (next - self.tau) / dt;
+                self.s_dot = (1.0 / next - 1.0 / self.tau) / dt;
+                self.tau = next;
+            }
+            SyncLaw::PhaseRate => {
+                let sigma = self.sigma();
+                let target = (xi.max(0.0) + p.delta).clamp(p.delta, p.max_speedup);
+                let rate =
+                    (p.a_tau * (target - sigma)).clamp(-p.max_phase_accel, p.max_phase_accel);
+                let next = (sigma + dt * rate).clamp(p.delta, p.max_speedup);
+                let sigma_dot = (next - sigma) / dt;
+                self.tau_dot = (self.tau_s / next - self.tau) / dt;
+                self.s_dot = sigma_dot / self.tau_s;
+                self.tau = self.tau_s / next;
+            }
+        }
+    }
+}
+
+/// The continuous deadband: shrinks `v` toward zero by `band` (zero inside the band).
+#[inline]
+#[must_use]
+pub fn deadband3(v: &nalgebra::Vector3<f64>, band: f64) -> nalgebra::Vector3<f64> {
+    let n = v.norm();
+    if n <= band {
+        nalgebra::Vector3::zeros()
+    } else {
+        v * ((n - band) / n)
+    }
+}
+
+/// `xi` of (8) with the deadband of Sec. 3 applied to the error.
+#[must_use]
+pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) -> f64 {
+    let ep = deadband3(
+        &x_err.fixed_rows::<3>(0).into_owned(),
+        p.deadband_position_m,
+    );
+    let band_o = (p.deadband_orientation_rad / 2.0).sin();
+    let eo = deadband3(&x_err.fixed_rows::<3>(3).into_owned(), band_o);
+    let mut dot = 0.0;
+    for k in 0..3 {
+        dot += ep[k] * m[k] * v_d[k];
+        dot += eo[k] * m[k + 3] * v_d[k + 3];
+    }
+    1.0 + p.n_y * dot
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phase_rate_agrees_with_printed_law_near_tau_s() {
+        // Small xi offsets: both laws give the same tau trajectory to first order.
+        let tau_s = 5.0;
+        let mut pr = Params::default();
+        pr.sync_law = SyncLaw::PhaseRate;
+        pr.max_phase_accel = 1e9;
+        let mut pp = pr.clone();
+        pp.sync_law = SyncLaw::Printed;
+        for eps in [1e-3, -1e-3, 2e-3] {
+            let mut a = PhaseClock::new(tau_s);
+            let mut b = PhaseClock::new(tau_s);
+            let xi = 1.0 + eps;
+            for _ in 0..50 {
+                a.update(xi, 1e-3, &pr);
+                b.update(xi, 1e-3, &pp);
+            }
+            let da = a.tau - tau_s;
+            let db = b.tau - tau_s;
+            // Deviations agree to first order: relative difference O(eps).
+            assert!(((da - db) / db).abs() < 20.0 * eps.abs(), "{da} vs {db}");
+            // And both head for tau_s / (xi + delta).
+            assert!(da.signum() == (-eps).signum());
+        }
+    }
+
+    #[test]
+    fn phase_rate_is_bounded() {
+        let p = Params::default();
+        let mut c = PhaseClock::new(4.0);
+        for _ in 0..5000 {
+            c.update(1e6, 1e-3, &p);
+            assert!(c.sigma() <= p.max_speedup + 1e-12);
+            assert!(c.rate_dot().abs() * c.tau_s <= p.max_phase_accel * (1.0 + 1e-9));
+        }
+        assert!((c.sigma() - p.max_speedup).abs() < 1e-12);
+        // Flip xi negative: the clock decelerates at the bounded rate, no jump.
+        let mut prev = c.sigma();
+        for _ in 0..5000 {
+            c.update(-1e6, 1e-3, &p);
+            assert!((prev - c.sigma()) <= p.max_phase_accel * 1e-3 * (1.0 + 1e-9));
+            prev = c.sigma();
+            assert!(c.tau > 0.0 && c.tau.is_finite());
+        }
+        assert!((c.sigma() - p.delta).abs() < 1e-12, "paused");
+        assert!(c.tau <= c.tau_s / p.delta * (1.0 + 1e-9));
+    }
+
+    #[test]
+    fn printed_law_switches_hard() {
+        // The law as printed drives tau to tau_s/delta within milliseconds when xi <= 0:
+        // the phase rate falls by ~99 % in 50 ms, far beyond the bounded law.
+        let mut p = Params::default();
+        p.sync_law = SyncLaw::Printed;
+        let mut c = PhaseClock::new(4.0);
+        for _ in 0..50 {
+            c.update(-1.0, 1e-3, &p);
+        }
+        assert!(c.sigma() < 0.01, "sigma {}", c.sigma());
+    }
+
+    #[test]
+    fn deadband_is_continuous() {
+        let v = nalgebra::Vector3::new(0.006, 0.0, 0.0);
+        assert_eq!(deadband3(&v, 0.008), nalgebra::Vector3::zeros());
+        let v = nalgebra::Vector3::new(0.0, 0.0081, 0.0);
+        assert!((deadband3(&v, 0.008)[1] - 0.0001).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,190 @@
+//! Joint space to task space and back, as one call on fixed-size matrices.
+//!
+//! ```text
+//! Lambda_x = (J M^-1 J^T)^-1                                        (28)
+//! J_bar    = M^-1 J^T Lambda_x      (dynamically consistent inverse)
+//! C_x      = J_bar^T C J_bar - Lambda_x J-dot J_bar                  (29), C_x v for v = J q-dot
+//! tau      = J^T (F_tau + mu_N) + (I - J^T J_bar^T) (-d_N q-dot)
+//! mu_N     = (J_bar^T C - Lambda_x J-dot)(I - J_bar J) q-dot
+//! ```
+//!
+//! For a redundant arm (`N > 6`) the task-space dynamics keep a coupling `mu_N` with the
+//! null-space velocity: with `tau = J^T F + N^T tau_0`, `M q-dd + C q-d = tau + J^T F_h`
+//! gives `Lambda_x v-dot + C_x v + mu_N = F + F_h`. progauto **compensates it in the joint
+//! torque** (the `+ mu_N` above), so that (27) holds exactly and Theorem 1's energy balance
+//! needs no extra term. The null-space damping `-d_N q-dot` is projected by
+//! `N^T = I - J^T J_bar^T`, which does not act in the task space (`J_bar^T N^T = 0`).
+//! For `N = 6`, `J_bar = J^-1` and both extra terms vanish.
+//!
+//! Near a singularity `J M^-1 J^T` loses rank and `Lambda_x` blows up: its eigenvalues are
+//! floored at `singularity_threshold` (a damped inverse) and the flag `singular` is set,
+//! so the torque stays finite.
+
+use nalgebra::{Matrix6, SMatrix, SVector, SymmetricEigen, Vector6};
+
+use crate::error::{check_finite, Error, Result};
+use crate::params::Params;
+
+/// The task-space quantities of one configuration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskSpace<const N: usize> {
+    /// `Lambda_x` of (28), kg and kg m^2 blocks.
+    pub lambda: Matrix6<f64>,
+    /// `C_x` of (29).
+    pub c_x: Matrix6<f64>,
+    /// Dynamically consistent inverse `J_bar`.
+    pub j_bar: SMatrix<f64, N, 6>,
+    /// Null-space coupling force `mu_N`.
+    pub coupling: Vector6<f64>,
+    /// Task-space velocity `v = J q-dot`.
+    pub v: Vector6<f64>,
+    /// Smallest eigenvalue of `J M^-1 J^T` before flooring.
+    pub min_eigenvalue: f64,
+    /// True when the inverse was damped (near a singularity).
+    pub singular: bool,
+}
+
+/// Computes the task-space quantities from `M`, `C`, `J`, `J-dot` (LOCAL_WORLD_ALIGNED at
+/// the tool point, rows `[linear; angular]`) and `q-dot`.
+pub fn task_space<const N: usize>(
+    m: &SMatrix<f64, N, N>,
+    c: &SMatrix<f64, N, N>,
+    j: &SMatrix<f64, 6, N>,
+    j_dot: &SMatrix<f64, 6, N>,
+    q_dot: &SVector<f64, N>,
+    p: &Params,
+) -> Result<TaskSpace<N>> {
+    check_finite("M", m.as_slice())?;
+    check_finite("C", c.as_slice())?;
+    check_finite("J", j.as_slice())?;
+    check_finite("J_dot", j_dot.as_slice())?;
+    check_finite("q_dot", q_dot.as_slice())?;
+    if N < 6 {
+        return Err(Error::LengthMismatch {
+            argument: "q_dot (degrees of freedom)",
+            got: N,
+            expected: 6,
+        });
+    }
+    let ms = (m + m.transpose()) * 0.5;
+    let chol = ms.cholesky().ok_or_else(|| Error::NotSpd {
+        argument: "M",
+        reason: "Cholesky factorisation failed".into(),
+    })?;
+    // M^-1 J^T.
+    let minv_jt = chol.solve(&j.transpose());
+    let mut lam_inv = j * minv_jt;
+    lam_inv = (lam_inv + lam_inv.transpose()) * 0.5;
+    let eig = SymmetricEigen::new(lam_inv);
+    let min_eigenvalue = eig.eigenvalues.min();
+    let floor = p.singularity_threshold;
+    let singular = min_eigenvalue < floor;
+    let inv = eig.eigenvalues.map(|e| 1.0 / e.max(floor));
+    let v = eig.eigenvectors;
+    let mut lambda = v * Matrix6::from_diagonal(&inv) * v.transpose();
+    lambda = (lambda + lambda.transpose()) * 0.5;
+    let j_bar = minv_jt * lambda;
+    let c_x = j_bar.transpose() * c * j_bar - lambda * j_dot * j_bar;
+    let vq = j * q_dot;
+    let null_qd = q_dot - j_bar * vq;
+    let coupling = (j_bar.transpose() * c - lambda * j_dot) * null_qd;
+    Ok(TaskSpace {
+        lambda,
+        c_x,
+        j_bar,
+        coupling,
+        v: vq,
+        min_eigenvalue,
+        singular,
+    })
+}
+
+/// Joint torques for the task-space force `f_tau`: `J^T (F_tau + mu_N)` plus null-space
+/// damping `(I - J^T J_bar^T)(-d_N q-dot)`. Gravity compensation is the caller's.
+#[must_use]
+pub fn joint_torque<const N: usize>(
+    ts: &TaskSpace<N>,
+    j: &SMatrix<f64, 6, N>,
+    f_tau: &Vector6<f64>,
+    q_dot: &SVector<f64, N>,
+    p: &Params,
+) -> SVector<f64, N> {
+    let tau0 = q_dot * (-p.null_space_damping);
+    let proj = tau0 - j.transpose() * (ts.j_bar.transpose() * tau0);
+    j.transpose() * (f_tau + ts.coupling) + proj
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rnd(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((*seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
+    }
+
+    #[test]
+    fn redundant_mapping_is_consistent() {
+        let mut s = 7u64;
+        let a = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
+        let m = a * a.transpose() + SMatrix::<f64, 7, 7>::identity();
+        let c = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
+        let j = SMatrix::<f64, 6, 7>::from_fn(|_, _| rnd(&mut s));
+        let jd = SMatrix::<f64, 6, 7>::from_fn(|_, _| rnd(&mut s));
+        let qd = SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s));
+        let p = Params::default();
+        let ts = task_space(&m, &c, &j, &jd, &qd, &p).unwrap();
+        // J J_bar = I.
+        assert!((j * ts.j_bar - Matrix6::identity()).norm() < 1e-9);
+        // (28).
+        let lam = (j * m.try_inverse().unwrap() * j.transpose())
+            .try_inverse()
+            .unwrap();
+        assert!((lam - ts.lambda).norm() < 1e-8 * lam.norm());
+        // The null-space torque does not act in the task space: J M^-1 tau_null = 0.
+        let f = Vector6::zeros();
+        let mut ts0 = ts;
+        ts0.coupling = Vector6::zeros();
+        let tau = joint_torque(&ts0, &j, &f, &qd, &p);
+        let acc = j * m.try_inverse().unwrap() * tau;
+        assert!(acc.norm() < 1e-9, "{acc}");
+        // Task-space dynamics with the compensating torque: with F = 0 and F_h = 0,
+        // J q-dd + J-dot q-dot = v-dot must satisfy Lambda v-dot + C_x v = 0.
+        let tau = joint_torque(&ts, &j, &f, &qd, &p);
+        let qdd = m.try_inverse().unwrap() * (tau - c * qd);
+        let vdot = j * qdd + jd * qd;
+        let res = ts.lambda * vdot + ts.c_x * ts.v;
+        assert!(res.norm() < 1e-8 * (1.0 + ts.lambda.norm()), "{res}");
+    }
+
+    #[test]
+    fn singular_jacobian_gives_finite_flagged_result() {
+        let m = SMatrix::<f64, 6, 6>::identity();
+        let mut j = SMatrix::<f64, 6, 6>::identity();
+        j[(5, 5)] = 0.0; // lost a direction
+        let z = SMatrix::<f64, 6, 6>::zeros();
+        let qd = SVector::<f64, 6>::zeros();
+        let ts = task_space(&m, &z, &j, &z, &qd, &Params::default()).unwrap();
+        assert!(ts.singular);
+        assert!(ts.lambda.iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn bad_inputs_are_rejected() {
+        let mut m = SMatrix::<f64, 6, 6>::identity();
+        let z = SMatrix::<f64, 6, 6>::zeros();
+        let qd = SVector::<f64, 6>::zeros();
+        m[(2, 2)] = -1.0;
+        assert!(matches!(
+            task_space(&m, &z, &z, &z, &qd, &Params::default()),
+            Err(Error::NotSpd { argument: "M", .. })
+        ));
+        m[(2, 2)] = f64::NAN;
+        assert!(matches!(
+            task_space(&m, &z, &z, &z, &qd, &Params::default()),
+            Err(Error::NonFinite { argument: "M", .. })
+        ));
+    }
+}
