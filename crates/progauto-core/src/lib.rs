@@ -10,9 +10,14 @@ pub mod quaternion;
 pub use dmp::CartesianDmp;
 pub use error::{Error, Result};
 pub use params::{Params, SyncLaw};
+pub mod controller;
 pub mod fixture;
 pub mod impedance;
+pub mod skill;
 pub mod stiffness;
 pub mod sync;
 pub mod tank;
 pub mod taskspace;
+
+pub use controller::{Controller, Measurement, Mode, Output};
+pub use skill::Skill;
