@@ -1,0 +1,166 @@
+//! Synchronisation (7)-(9) against a person replaying the demonstration at another speed,
+//! pausing, moving backwards and across the path.
+
+mod common;
+
+use common::*;
+use nalgebra::Vector6;
+use progauto_core::dmp::CartesianDmp;
+use progauto_core::skill::{Skill, SkillSegment, SKILL_FORMAT_VERSION};
+use progauto_core::{Controller, Mode, Params};
+
+fn guided_controller(params: Params) -> (Controller, Seg) {
+    let seg = task()[0];
+    let n = (seg.duration * 1000.0) as usize + 1;
+    let mut t = Vec::new();
+    let mut p = Vec::new();
+    let mut q = Vec::new();
+    for k in 0..n {
+        let tk = k as f64 * 1e-3;
+        let (pk, qk) = seg.pose(tk);
+        t.push(tk);
+        p.push(pk);
+        q.push(qk);
+    }
+    let dmp = CartesianDmp::fit(&params, &t, &p, &q).unwrap();
+    let mut c = Controller::new(params).unwrap();
+    c.load_skill(Skill {
+        format_version: SKILL_FORMAT_VERSION,
+        gripper_closed_at_start: false,
+        segments: vec![SkillSegment {
+            dmp: Some(dmp),
+            gripper_closed_at_end: true,
+        }],
+    })
+    .unwrap();
+    let body = Body::new(seg.p0, seg.q0);
+    c.step(1e-3, &body.measurement(Vector6::zeros())).unwrap();
+    c.start_teaching(1, false).unwrap();
+    assert_eq!(c.mode(), Mode::Guided);
+    (c, seg)
+}
+
+/// The person moves the robot kinematically along the demonstrated path with the time
+/// map `t -> s(t)`; returns (tau/tau_s, |p - p_d|) per cycle.
+fn replay(
+    c: &mut Controller,
+    seg: &Seg,
+    s_of_t: impl Fn(f64) -> f64,
+    duration: f64,
+) -> Vec<(f64, f64, f64)> {
+    let dt = 1e-3;
+    let n = (duration / dt) as usize;
+    let mut out = Vec::new();
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let s = s_of_t(t);
+        let ds = (s_of_t(t + 1e-6) - s_of_t(t - 1e-6)) / 2e-6;
+        let mut body = Body::new(seg.pose(s).0, seg.pose(s).1);
+        body.v = seg.twist(s) * ds;
+        let o = *c.step(dt, &body.measurement(Vector6::zeros())).unwrap();
+        out.push((o.tau / o.tau_s, (body.p - o.p_d).norm(), o.phase));
+    }
+    out
+}
+
+#[test]
+fn tau_follows_a_slower_and_a_faster_person() {
+    for factor in [1.3, 0.7] {
+        let (mut c, seg) = guided_controller(Params::default());
+        let d = seg.duration * factor;
+        let log = replay(&mut c, &seg, |t| t / factor, d);
+        // In the middle half of the motion tau/tau_s settles near the factor.
+        let mid = &log[log.len() / 4..3 * log.len() / 4];
+        let mean = mid.iter().map(|r| r.0).sum::<f64>() / mid.len() as f64;
+        assert!(
+            (mean - factor).abs() < 0.1 * factor,
+            "factor {factor}: mean tau/tau_s {mean}"
+        );
+        // The DMP stays in step: inside the fixture sphere (2 cm) throughout.
+        let worst = log.iter().map(|r| r.1).fold(0.0, f64::max);
+        assert!(worst < 0.02, "factor {factor}: worst |p - p_d| = {worst}");
+    }
+}
+
+#[test]
+fn without_synchronisation_the_dmp_falls_out_of_step() {
+    // The same 30 % slower replay with n_y = 0: the error grows well past the fixture.
+    let mut p = Params::default();
+    p.n_y = 0.0;
+    let (mut c, seg) = guided_controller(p);
+    let log = replay(&mut c, &seg, |t| t / 1.3, seg.duration * 1.3);
+    let worst = log.iter().map(|r| r.1).fold(0.0, f64::max);
+    assert!(worst > 0.04, "worst {worst}");
+}
+
+#[test]
+fn pushed_backwards_the_dmp_pauses_then_resumes() {
+    let (mut c, seg) = guided_controller(Params::default());
+    // Forward to mid-path (2 s), back to 1 s of path over 1.5 s, forward again to the end.
+    let s_of_t = |t: f64| {
+        if t < 2.0 {
+            t
+        } else if t < 3.5 {
+            2.0 - (t - 2.0) / 1.5
+        } else {
+            1.0 + (t - 3.5)
+        }
+    };
+    let log = replay(&mut c, &seg, s_of_t, 7.0);
+    // During the second half of the backward motion the phase barely moves.
+    let a = log[2750].2;
+    let b = log[3500].2;
+    assert!(
+        (a - b).abs() < 0.01 * a,
+        "phase moved from {a} to {b} while pushed back"
+    );
+    // Once moving forward the DMP resumes and reaches the end of its motion.
+    let end = log.last().unwrap().2;
+    assert!(end < b * 0.7, "phase {end} after resuming from {b}");
+    let final_err = log.last().unwrap().1;
+    assert!(final_err < 0.02, "final error {final_err}");
+}
+
+#[test]
+fn paused_dmp_stays_paused_across_the_path_and_resumes_along_it() {
+    let (mut c, seg) = guided_controller(Params::default());
+    let dt = 1e-3;
+    // Follow the path for 1.5 s, then move perpendicular to it (z) for 1 s, then
+    // continue along the path.
+    let mut phases = Vec::new();
+    for k in 0..6000 {
+        let t = k as f64 * dt;
+        let (s, dz, vz) = if t < 1.5 {
+            (t, 0.0, 0.0)
+        } else if t < 2.5 {
+            (1.5, 0.0, 0.0)
+        } else if t < 3.5 {
+            (1.5, 0.05 * (t - 2.5), 0.05)
+        } else {
+            (1.5 + (t - 3.5), 0.05, 0.0)
+        };
+        let (mut p, q) = seg.pose(s);
+        p[2] += dz;
+        let mut body = Body::new(p, q);
+        body.v = if (1.5..3.5).contains(&t) {
+            Vector6::zeros()
+        } else {
+            seg.twist(s)
+        };
+        body.v[2] += vz;
+        let o = *c.step(dt, &body.measurement(Vector6::zeros())).unwrap();
+        phases.push(o.phase);
+    }
+    // Paused while the person stands still behind it and while moving across the path.
+    let (p25, p35) = (phases[2600], phases[3500]);
+    assert!(
+        (p25 - p35).abs() < 0.01 * p25,
+        "moved {p25} -> {p35} across the path"
+    );
+    // Resumed once the motion is along v_d again.
+    assert!(
+        phases[5999] < p35 * 0.8,
+        "did not resume: {} vs {p35}",
+        phases[5999]
+    );
+}
