@@ -1,0 +1,510 @@
+"""Minimum-jerk trajectories through timed via points, for position and orientation.
+
+This module is part of the *simulated operator* (it models how a person moves a robot's
+end-effector), not of the controller: it imports numpy and the standard library only.
+
+Shape of the path
+-----------------
+:class:`MinJerkPath` passes through via poses ``(p_k, Q_k)`` at given times ``t_k``,
+starts with a given velocity (zero by default) and ends at rest (zero velocity and
+acceleration). Two variants, chosen with ``stop_at_via``:
+
+* ``stop_at_via=False`` (default, the smoother one): the minimum-jerk spline through the
+  via points (Flash & Hogan 1985, "The coordination of arm movements: an experimentally
+  confirmed mathematical model", J. Neurosci. 5(7):1688-1703, via-point case with the
+  via times given). It minimises the integral of the squared jerk subject to passing the
+  via points at their times; the solution is a quintic polynomial per interval, joined
+  with continuous velocity, acceleration, jerk and snap (C4) at interior via points. The
+  hand does *not* stop at via points. Through collinear via points placed on a single
+  minimum-jerk profile (see :func:`min_jerk_fractions`) it reproduces that single
+  minimum-jerk segment exactly.
+* ``stop_at_via=True``: one minimum-jerk segment (10-15-6 profile) per pair of via
+  points, at rest at every via point; orientation moves on the geodesic (slerp) between
+  consecutive via orientations with the minimum-jerk parameter.
+
+Orientation
+-----------
+Quaternions are ``[w, x, y, z]``; rotation vectors are full-angle (``theta * axis``);
+angular velocity ``omega`` and acceleration are in the world frame, like ``p_dot``.
+With the spline, the orientation is ``Q(t) = exp(phi(t)) * Q_0``: the rotation vector
+``phi`` of each via orientation relative to the first one (``Q_k = exp(phi_k) * Q_0``) is
+interpolated by the same minimum-jerk spline. When all via orientations share one
+rotation axis (the usual case: a yaw, a tilt), the path is exactly the geodesic with a
+minimum-jerk timing along it; otherwise it is the minimum-jerk curve in the tangent space
+at ``Q_0``. Every via orientation must lie within 0.9*pi rad of the first one (the chart
+is ambiguous at pi). Then ``omega = J_l(phi) phi_dot`` with ``J_l`` the left Jacobian of
+SO(3), and ``alpha = J_l phi_ddot + (d J_l/dt) phi_dot``.
+
+Evaluation
+----------
+``pose``, ``velocity``, ``acceleration`` and ``evaluate`` are vectorised over ``t``
+(numpy). :meth:`MinJerkPath.sample` evaluates one instant into plain Python floats
+(one small numpy dot), for 1 kHz loops. Before ``t_0`` the path holds the start pose at rest (the
+start velocity is ignored there), after ``t_n`` it holds the end pose at rest.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "ROT_LENGTH_SCALE_M",
+    "MinJerkPath",
+    "min_jerk_profile",
+    "min_jerk_fractions",
+    "quat_mul",
+    "quat_conj",
+    "rotvec_to_quat",
+    "quat_to_rotvec",
+    "quat_angle",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Length (m) counted for one radian of rotation when via times are spread along a path
+#: that both translates and rotates (a hand-held tool point about 10 cm from the wrist).
+ROT_LENGTH_SCALE_M = 0.1
+
+_MAX_CHART_ANGLE = 0.9 * math.pi
+
+
+# --------------------------------------------------------------------------- quaternions
+
+
+def quat_mul(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Hamilton product ``a * b`` of ``[w, x, y, z]`` quaternions (broadcast over leading axes)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    aw, ax, ay, az = np.moveaxis(a, -1, 0)
+    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    return np.stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ],
+        axis=-1,
+    )
+
+
+def quat_conj(q: ArrayLike) -> FloatArray:
+    """Conjugate (the inverse of a unit quaternion)."""
+    q = np.array(q, dtype=float)
+    q[..., 1:] *= -1.0
+    return q
+
+
+def rotvec_to_quat(r: ArrayLike) -> FloatArray:
+    """Exponential map: rotation vector ``theta * axis`` (rad) -> unit quaternion."""
+    r = np.asarray(r, dtype=float)
+    th = np.linalg.norm(r, axis=-1)
+    small = th < 1e-6
+    safe = np.where(small, 1.0, th)
+    k = np.where(small, 0.5 - th * th / 48.0, np.sin(0.5 * safe) / safe)
+    return np.concatenate([np.cos(0.5 * th)[..., None], k[..., None] * r], axis=-1)
+
+
+def quat_to_rotvec(q: ArrayLike) -> FloatArray:
+    """Logarithmic map: quaternion -> rotation vector ``theta * axis`` with theta in [0, pi].
+
+    ``q`` and ``-q`` give the same result (the sign with ``w >= 0`` is used).
+    """
+    q = np.asarray(q, dtype=float)
+    sgn = np.where(q[..., :1] < 0.0, -1.0, 1.0)
+    q = q * sgn
+    w = q[..., 0]
+    v = q[..., 1:]
+    n = np.linalg.norm(v, axis=-1)
+    small = n < 1e-9
+    safe_n = np.where(small, 1.0, n)
+    safe_w = np.where(small, np.maximum(w, 1e-300), 1.0)
+    k = np.where(small, 2.0 / safe_w, 2.0 * np.arctan2(n, w) / safe_n)
+    return k[..., None] * v
+
+
+def quat_angle(a: ArrayLike, b: ArrayLike) -> FloatArray:
+    """Rotation angle (rad, in [0, pi]) between orientations ``a`` and ``b``."""
+    return np.linalg.norm(quat_to_rotvec(quat_mul(a, quat_conj(b))), axis=-1)
+
+
+# ----------------------------------------------------------------- min-jerk profile
+
+
+def min_jerk_profile(s: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray]:
+    """The minimum-jerk rest-to-rest profile ``10 s^3 - 15 s^4 + 6 s^5`` on normalised time.
+
+    Returns (value, d/ds, d2/ds2); ``s`` is clamped to [0, 1].
+    """
+    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+    s2 = s * s
+    x = s2 * s * (10.0 + s * (-15.0 + 6.0 * s))
+    xd = s2 * (30.0 + s * (-60.0 + 30.0 * s))
+    xdd = s * (60.0 + s * (-180.0 + 120.0 * s))
+    return x, xd, xdd
+
+
+def _min_jerk_inverse(u: FloatArray) -> FloatArray:
+    """s in [0, 1] with min_jerk_profile(s) = u (monotone; bisection, 60 halvings)."""
+    lo = np.zeros_like(u)
+    hi = np.ones_like(u)
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        below = min_jerk_profile(mid)[0] < u
+        lo = np.where(below, mid, lo)
+        hi = np.where(below, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+def min_jerk_fractions(
+    positions: ArrayLike,
+    quaternions: Optional[ArrayLike] = None,
+    *,
+    stop_at_via: bool = False,
+    rot_length_scale_m: float = ROT_LENGTH_SCALE_M,
+) -> FloatArray:
+    """Default via times as fractions of the segment duration (0 first, 1 last).
+
+    The path length is measured along the via polyline as ``|dp| + rot_length_scale_m *
+    |dtheta|`` per interval (each interval counts at least 1 % of the total, so repeated
+    via points still get some time). For the spline, the via times are those at which a
+    single minimum-jerk profile along that length would pass each via point (so the
+    speed profile stays bell-shaped); with ``stop_at_via`` they are proportional to the
+    length (one rest-to-rest movement per interval, same peak speed).
+    """
+    pos = np.asarray(positions, dtype=float)
+    m = pos.shape[0]
+    if m < 2:
+        raise ValueError(f"positions: need at least 2 via points, got {m}")
+    length = np.linalg.norm(np.diff(pos, axis=0), axis=1)
+    if quaternions is not None:
+        q = np.asarray(quaternions, dtype=float)
+        length = length + rot_length_scale_m * quat_angle(q[1:], q[:-1])
+    total = float(length.sum())
+    if total <= 0.0:
+        length = np.ones(m - 1)
+    else:
+        length = np.maximum(length, 0.01 * total)
+    u = np.concatenate([[0.0], np.cumsum(length)])
+    u /= u[-1]
+    if not stop_at_via:
+        u = _min_jerk_inverse(u)
+        u[0], u[-1] = 0.0, 1.0
+    return u
+
+
+# ----------------------------------------------------------------------- the path
+
+
+def _hermite_matrix(h: float) -> FloatArray:
+    """6x6 map [p0, v0, a0, p1, v1, a1] -> quintic coefficients c0..c5 on tau in [0, h]."""
+    h2, h3, h4, h5 = h * h, h**3, h**4, h**5
+    return np.array(
+        [
+            [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 0.5, 0.0, 0.0, 0.0],
+            [-20.0 / (2 * h3), -12.0 / (2 * h2), -3.0 / (2 * h), 20.0 / (2 * h3), -8.0 / (2 * h2), 1.0 / (2 * h)],
+            [30.0 / (2 * h4), 16.0 / (2 * h3), 3.0 / (2 * h2), -30.0 / (2 * h4), 14.0 / (2 * h3), -2.0 / (2 * h2)],
+            [-12.0 / (2 * h5), -6.0 / (2 * h4), -1.0 / (2 * h3), 12.0 / (2 * h5), -6.0 / (2 * h4), 1.0 / (2 * h3)],
+        ]
+    )
+
+
+def _spline_knot_states(times: FloatArray, values: FloatArray, v0: FloatArray) -> Tuple[FloatArray, FloatArray]:
+    """Velocities and accelerations at the knots of the C4 quintic (minimum-jerk) spline.
+
+    values: (n+1, d). Unknowns per knot (p, v, a); equations: positions, start velocity
+    v0 and acceleration 0, end velocity and acceleration 0, continuity of jerk and snap
+    at the n-1 interior knots.
+    """
+    n = len(times) - 1
+    d = values.shape[1]
+    size = 3 * (n + 1)
+    A = np.zeros((size, size))
+    b = np.zeros((size, d))
+    row = 0
+    for k in range(n + 1):
+        A[row, 3 * k] = 1.0
+        b[row] = values[k]
+        row += 1
+    A[row, 1] = 1.0
+    b[row] = v0
+    row += 1
+    A[row, 2] = 1.0
+    row += 1
+    A[row, 3 * n + 1] = 1.0
+    row += 1
+    A[row, 3 * n + 2] = 1.0
+    row += 1
+    for k in range(1, n):
+        hl = times[k] - times[k - 1]
+        hr = times[k + 1] - times[k]
+        Hl = _hermite_matrix(hl)
+        Hr = _hermite_matrix(hr)
+        jerk_l = np.array([0, 0, 0, 6.0, 24.0 * hl, 60.0 * hl * hl]) @ Hl
+        jerk_r = np.array([0, 0, 0, 6.0, 0.0, 0.0]) @ Hr
+        snap_l = np.array([0, 0, 0, 0, 24.0, 120.0 * hl]) @ Hl
+        snap_r = np.array([0, 0, 0, 0, 24.0, 0.0]) @ Hr
+        for left, right in ((jerk_l, jerk_r), (snap_l, snap_r)):
+            A[row, 3 * (k - 1) : 3 * (k + 1)] += left
+            A[row, 3 * k : 3 * (k + 2)] -= right
+            row += 1
+    assert row == size
+    x = np.linalg.solve(A, b).reshape(n + 1, 3, d)
+    return x[:, 1, :], x[:, 2, :]
+
+
+def _jl_terms(th: FloatArray) -> Tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """a = (1-cos)/th^2, b = (th-sin)/th^3 and (da/dth)/th, (db/dth)/th; series near 0."""
+    small = th < 1e-2
+    t = np.where(small, 1.0, th)
+    t2 = th * th
+    s, c = np.sin(t), np.cos(t)
+    a = np.where(small, 0.5 - t2 / 24.0 + t2 * t2 / 720.0, (1.0 - c) / t**2)
+    b = np.where(small, 1.0 / 6.0 - t2 / 120.0 + t2 * t2 / 5040.0, (t - s) / t**3)
+    a1 = np.where(small, -1.0 / 12.0 + t2 / 180.0 - t2 * t2 / 6720.0, (t * s - 2.0 * (1.0 - c)) / t**4)
+    b1 = np.where(
+        small, -1.0 / 60.0 + t2 / 1260.0 - t2 * t2 / 60480.0, (1.0 - c) / t**4 - 3.0 * (t - s) / t**5
+    )
+    return a, b, a1, b1
+
+
+class MinJerkPath:
+    """Minimum-jerk path through timed via poses (see the module docstring).
+
+    Parameters
+    ----------
+    times : (n+1,) strictly increasing via times (s).
+    positions : (n+1, 3) via positions (m).
+    quaternions : (n+1, 4) unit via quaternions ``[w, x, y, z]``; None for a constant
+        identity orientation. Signs need not be consistent.
+    stop_at_via : one rest-to-rest minimum-jerk movement per interval instead of the
+        spline (see module docstring).
+    v0, omega0 : start linear (m/s) and angular (rad/s, world frame) velocity; zero by
+        default. The start acceleration and the end velocity and acceleration are zero.
+    """
+
+    def __init__(
+        self,
+        times: ArrayLike,
+        positions: ArrayLike,
+        quaternions: Optional[ArrayLike] = None,
+        *,
+        stop_at_via: bool = False,
+        v0: Optional[ArrayLike] = None,
+        omega0: Optional[ArrayLike] = None,
+    ) -> None:
+        t = np.asarray(times, dtype=float).reshape(-1)
+        pos = np.asarray(positions, dtype=float)
+        n1 = t.shape[0]
+        if n1 < 2:
+            raise ValueError(f"times: need at least 2 via times, got {n1}")
+        if not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0.0):
+            raise ValueError(f"times: must be finite and strictly increasing, got {t.tolist()}")
+        if pos.shape != (n1, 3) or not np.all(np.isfinite(pos)):
+            raise ValueError(f"positions: expected finite ({n1}, 3), got shape {pos.shape}")
+        if quaternions is None:
+            quat = np.tile([1.0, 0.0, 0.0, 0.0], (n1, 1))
+        else:
+            quat = np.array(quaternions, dtype=float)
+            if quat.shape != (n1, 4) or not np.all(np.isfinite(quat)):
+                raise ValueError(f"quaternions: expected finite ({n1}, 4), got shape {quat.shape}")
+            norms = np.linalg.norm(quat, axis=1)
+            if np.any(np.abs(norms - 1.0) > 1e-6):
+                raise ValueError(f"quaternions: not unit norm (norms {norms.tolist()})")
+            quat = quat / norms[:, None]
+        # Make the via sequence sign-continuous (q_k . q_(k-1) >= 0).
+        for k in range(1, n1):
+            if np.dot(quat[k], quat[k - 1]) < 0.0:
+                quat[k] = -quat[k]
+        v0a = np.zeros(3) if v0 is None else np.asarray(v0, dtype=float).reshape(3)
+        w0a = np.zeros(3) if omega0 is None else np.asarray(omega0, dtype=float).reshape(3)
+        if not (np.all(np.isfinite(v0a)) and np.all(np.isfinite(w0a))):
+            raise ValueError("v0/omega0: must be finite")
+
+        n = n1 - 1
+        self.times: FloatArray = t
+        self.positions: FloatArray = pos.copy()
+        self.quaternions: FloatArray = quat
+        self.stop_at_via = bool(stop_at_via)
+        self.t0 = float(t[0])
+        self.t1 = float(t[-1])
+
+        # Per-interval base orientation B_k and rotation-vector knot values relative to it:
+        # Q(t) = exp(phi(t)) * B_k on interval k.
+        if self.stop_at_via:
+            bases = quat[:-1].copy()
+            rel = quat_to_rotvec(quat_mul(quat[1:], quat_conj(quat[:-1])))  # interval rotation
+            phi_start = np.zeros((n, 3))
+            phi_end = rel
+            # The interval's rotation is on the geodesic: exp(s*rel)*Q_k; with rel from the
+            # w >= 0 branch and sign-continuous vias, exp(rel)*Q_k == Q_(k+1) exactly.
+        else:
+            bases = np.tile(quat[0], (n, 1))
+            phis = quat_to_rotvec(quat_mul(quat, quat_conj(quat[0])))
+            ang = np.linalg.norm(phis, axis=1)
+            if np.any(ang > _MAX_CHART_ANGLE):
+                k = int(np.argmax(ang))
+                raise ValueError(
+                    f"quaternions: via {k} is {math.degrees(ang[k]):.1f} deg from via 0; the "
+                    f"spline needs every via within {math.degrees(_MAX_CHART_ANGLE):.0f} deg "
+                    "(split the segment or use stop_at_via=True)"
+                )
+            # quat_to_rotvec picks the w >= 0 branch; the via may then be -Q_k (same pose).
+
+        # Knot states for the 6 channels: position (3) and rotation vector (3).
+        coefs = np.zeros((n, 6, 6))  # [interval, channel, power]
+        if self.stop_at_via:
+            for k in range(n):
+                h = t[k + 1] - t[k]
+                H = _hermite_matrix(h)
+                vstart = v0a if k == 0 else np.zeros(3)
+                wstart = w0a if k == 0 else np.zeros(3)
+                for c in range(3):
+                    coefs[k, c] = H @ np.array([pos[k, c], vstart[c], 0.0, pos[k + 1, c], 0.0, 0.0])
+                    coefs[k, 3 + c] = H @ np.array([phi_start[k, c], wstart[c], 0.0, phi_end[k, c], 0.0, 0.0])
+        else:
+            vals = np.concatenate([pos, phis], axis=1)
+            # At phi = 0 (the start, on Q_0) J_l = I, so phi_dot(0) = omega0.
+            vel, acc = _spline_knot_states(t, vals, np.concatenate([v0a, w0a]))
+            for k in range(n):
+                H = _hermite_matrix(t[k + 1] - t[k])
+                states = np.stack(
+                    [vals[k], vel[k], acc[k], vals[k + 1], vel[k + 1], acc[k + 1]], axis=0
+                )  # (6, channels)
+                coefs[k] = (H @ states).T
+        self._coefs = coefs
+        self._bases = bases
+        self._n = n
+        self.rotation_constant = bool(np.all(np.abs(coefs[:, 3:, :]) < 1e-15))
+
+        # For sample(): per interval, a (12, 6) matrix mapping the powers of tau to the
+        # 6 channel values and their 6 first derivatives (one small numpy dot per call).
+        self._py_times = t.tolist()
+        self._py_dots = []
+        powers = np.arange(1, 6, dtype=float)
+        for k in range(n):
+            m = np.zeros((12, 6))
+            m[:6] = coefs[k]
+            m[6:, :5] = coefs[k][:, 1:] * powers
+            self._py_dots.append(m.dot)
+        self._py_bases = [tuple(bases[k].tolist()) for k in range(n)]
+        end = self.evaluate(np.array([self.t1]))
+        self._py_end = tuple(end[0][0].tolist()) + tuple(end[1][0].tolist()) + (0.0,) * 6
+        start = self.evaluate(np.array([self.t0]))
+        self._py_start = tuple(start[0][0].tolist()) + tuple(start[1][0].tolist()) + (0.0,) * 6
+        self._last_k = 0
+
+    # ------------------------------------------------------------------ vectorised
+
+    def _channels(self, t: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Interval index, and value / 1st / 2nd derivative of the 6 channels at t."""
+        t = np.asarray(t, dtype=float)
+        tc = np.clip(t, self.t0, self.t1)
+        k = np.clip(np.searchsorted(self.times, tc, side="right") - 1, 0, self._n - 1)
+        tau = tc - self.times[k]
+        c = self._coefs[k]  # (..., 6, 6)
+        tau = tau[..., None]
+        x = c[..., 0] + tau * (c[..., 1] + tau * (c[..., 2] + tau * (c[..., 3] + tau * (c[..., 4] + tau * c[..., 5]))))
+        xd = c[..., 1] + tau * (2 * c[..., 2] + tau * (3 * c[..., 3] + tau * (4 * c[..., 4] + tau * 5 * c[..., 5])))
+        xdd = 2 * c[..., 2] + tau * (6 * c[..., 3] + tau * (12 * c[..., 4] + tau * 20 * c[..., 5]))
+        outside = (t < self.t0) | (t > self.t1)
+        xd = np.where(outside[..., None], 0.0, xd)
+        xdd = np.where(outside[..., None], 0.0, xdd)
+        return k, x, xd, xdd, outside
+
+    def evaluate(self, t: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Pose and derivatives at ``t`` (scalar or array of shape S).
+
+        Returns ``p`` (S+(3,)), ``Q`` (S+(4,)), twist ``[p_dot; omega]`` (S+(6,)) and
+        acceleration ``[p_ddot; omega_dot]`` (S+(6,)), omega in the world frame.
+        """
+        k, x, xd, xdd, _ = self._channels(t)
+        p, phi = x[..., :3], x[..., 3:]
+        pd, phid = xd[..., :3], xd[..., 3:]
+        pdd, phidd = xdd[..., :3], xdd[..., 3:]
+        q = quat_mul(rotvec_to_quat(phi), self._bases[k])
+        th = np.linalg.norm(phi, axis=-1)
+        a, b, a1, b1 = _jl_terms(th)
+        a, b, a1, b1 = a[..., None], b[..., None], a1[..., None], b1[..., None]
+        c1 = np.cross(phi, phid)
+        c2 = np.cross(phi, c1)
+        omega = phid + a * c1 + b * c2
+        # d/dt (J_l) phi_dot, with d(th)/dt * (da/dth) = (phi . phid) * a1 (a1 = a'/th).
+        pdot = np.sum(phi * phid, axis=-1)[..., None]
+        e1 = np.cross(phi, phidd)
+        alpha = phidd + a * e1 + b * np.cross(phi, e1) + pdot * (a1 * c1 + b1 * c2) + b * np.cross(phid, c1)
+        twist = np.concatenate([pd, omega], axis=-1)
+        acc = np.concatenate([pdd, alpha], axis=-1)
+        return p, q, twist, acc
+
+    def pose(self, t: ArrayLike) -> Tuple[FloatArray, FloatArray]:
+        """Position (m) and unit quaternion ``[w, x, y, z]`` at ``t``."""
+        p, q, _, _ = self.evaluate(t)
+        return p, q
+
+    def velocity(self, t: ArrayLike) -> FloatArray:
+        """Twist ``[p_dot; omega]`` (m/s, rad/s, world frame) at ``t``."""
+        return self.evaluate(t)[2]
+
+    def acceleration(self, t: ArrayLike) -> FloatArray:
+        """``[p_ddot; omega_dot]`` (m/s^2, rad/s^2, world frame) at ``t``."""
+        return self.evaluate(t)[3]
+
+    # ------------------------------------------------------------------ per step
+
+    def sample(self, t: float) -> Tuple[float, ...]:
+        """One instant in plain floats: ``(px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)``.
+
+        Same values as :meth:`evaluate` (pose and twist), one small numpy dot; about 2-3 us.
+        """
+        times = self._py_times
+        if t >= self.t1:
+            return self._py_end
+        if t < self.t0:
+            return self._py_start
+        k = self._last_k
+        if not (times[k] <= t < times[k + 1]):
+            k = bisect.bisect_right(times, t) - 1
+            self._last_k = k
+        tau = t - times[k]
+        t2 = tau * tau
+        px, py, pz, f0, f1, f2, vx, vy, vz, g0, g1, g2 = (
+            self._py_dots[k]((1.0, tau, t2, t2 * tau, t2 * t2, t2 * t2 * tau)).tolist()
+        )
+        bw, bx, by, bz = self._py_bases[k]
+        th2 = f0 * f0 + f1 * f1 + f2 * f2
+        if th2 == 0.0 and g0 == 0.0 and g1 == 0.0 and g2 == 0.0:
+            return (px, py, pz, bw, bx, by, bz, vx, vy, vz, 0.0, 0.0, 0.0)
+        th = math.sqrt(th2)
+        if th < 1e-4:
+            kq = 0.5 - th2 / 48.0
+            cw = 1.0 - th2 / 8.0
+            a = 0.5 - th2 / 24.0
+            b = 1.0 / 6.0 - th2 / 120.0
+        else:
+            kq = math.sin(0.5 * th) / th
+            cw = math.cos(0.5 * th)
+            a = (1.0 - math.cos(th)) / th2
+            b = (th - math.sin(th)) / (th2 * th)
+        ew, ex, ey, ez = cw, kq * f0, kq * f1, kq * f2
+        qw = ew * bw - ex * bx - ey * by - ez * bz
+        qx = ew * bx + ex * bw + ey * bz - ez * by
+        qy = ew * by - ex * bz + ey * bw + ez * bx
+        qz = ew * bz + ex * by - ey * bx + ez * bw
+        c1x = f1 * g2 - f2 * g1
+        c1y = f2 * g0 - f0 * g2
+        c1z = f0 * g1 - f1 * g0
+        c2x = f1 * c1z - f2 * c1y
+        c2y = f2 * c1x - f0 * c1z
+        c2z = f0 * c1y - f1 * c1x
+        return (
+            px, py, pz, qw, qx, qy, qz, vx, vy, vz,
+            g0 + a * c1x + b * c2x, g1 + a * c1y + b * c2y, g2 + a * c1z + b * c2z,
+        )  # fmt: skip
