@@ -1,0 +1,1028 @@
+"""A simulated person teaching the robot by kinesthetic guidance.
+
+The operator is a person holding the end-effector: an impedance (hand stiffness and
+damping) between the robot's end-effector and the person's *hand target*, which follows
+an intended trajectory that the person repeats cycle after cycle, varying a little each
+time. The wrench the person applies on the robot (world frame, at the end-effector point,
+``[force; torque]``) is::
+
+    F   = K_h   (p_h - p)                 + D_h   (v_h     - p_dot)
+    tau = K_rot rotvec(Q_h * Q^-1)        + D_rot (omega_h - omega)
+
+with ``rotvec`` the full-angle rotation vector (the ``w >= 0`` branch, so ``Q`` and ``-Q``
+give the same wrench). The stiffnesses and dampings are isotropic (a simplification: a
+real arm's endpoint impedance is an ellipse).
+
+What the person sees
+--------------------
+Only what a person could: the end-effector pose and twist (``p``, ``Q``, ``v``), the force
+on their own hand (which is the wrench they apply, so nothing to pass) and whether the
+robot "moves by itself" (``autonomous``, like a light on the robot). Nothing of the
+controller's internals (reference, stiffness, tank) enters.
+
+Behaviour
+---------
+* **Task.** A :class:`Task` is a list of :class:`Segment` (via poses and a nominal
+  duration), repeated cycle after cycle (cycle 0 is the first, free demonstration). Each
+  (cycle, segment) repetition gets its own variation from a generator seeded with
+  ``(seed, cycle, segment)``, so a repetition is reproducible whatever happened before it
+  (:meth:`Operator.plan`): interior via points are offset by Gaussian noise
+  (``via_noise_m`` / ``via_noise_rad`` per axis), the segment end by smaller noise
+  (``end_noise_m`` / ``end_noise_rad``), the duration is scaled by ``exp(timing_std * N)``
+  and the dwell at the segment end is uniform in ``[dwell_min_s, dwell_max_s]``. The
+  minimum-jerk spline through the offset via points (:mod:`progauto.trajectory`) makes the
+  path offset smooth. A segment's intended trajectory starts at the robot's actual pose
+  when the segment starts (the hand is on the robot), at rest, and passes through
+  ``via[1:]``; ``via[0]`` is only the nominal start.
+* **Yielding.** The person yields to what they feel *across* the path but keeps their own
+  timing *along* it. A yield offset ``y`` relaxes with time constant ``yield_time_s``
+  toward ``yield_gain`` times the robot's deviation from the intended point projected
+  perpendicular to the intended velocity, and the hand target is the intended point
+  plus the perpendicular part of ``y``. The projector is weighted by the intended speed,
+  ``P = (|v|^2 I - v v^T) / (|v|^2 + v_ref^2)`` (``v_ref`` = ``yield_speed_ref_m_per_s``):
+  full perpendicular projection while moving, no yield at rest (the person holds the
+  goal at the end of a segment). Orientation yields the same way across the intended
+  angular velocity (``yield_rate_ref_rad_per_s``). The hand target velocity is the
+  intended velocity plus ``P dy/dt``. An operator that also yielded along the path would
+  just follow the robot's timing and the DMP's synchronisation would never be exercised
+  (DESIGN.md, "Simulated operator").
+* **Cues.** When the intended trajectory has reached its last via point and the dwell has
+  elapsed, the segment ends: the person gives a cue (``cue=True`` on exactly that step)
+  if the robot is not autonomous, and starts the next segment at once.
+* **Letting go.** Once ``autonomous`` has been true for ``let_go_after_s`` without a
+  break, the person releases the grip (the wrench ramps to zero over ``release_time_s``,
+  no cues meanwhile) and stays off. While off, the person keeps count of the robot's
+  progress by watching it: a segment has ended when the robot has moved and then comes to
+  rest (``rest_*``) within ``arrival_tol_*`` of that segment's nominal end pose (the
+  current and the next segment are checked).
+* **Modification** (optional, :class:`Modification`): from cycle ``from_cycle`` on, a via
+  pose is inserted in segment ``segment``. While the person still guides, they simply
+  guide the modified path. If they have let go, then the first time the robot runs that
+  segment (``grab_after_s`` after it starts moving) and is autonomous, the person grabs
+  and pushes toward the new via point with a force rising smoothly (10-15-6 profile) to
+  ``push_force_N`` in ``push_rise_s`` (DESIGN.md: about 10 N within 0.2 s), no torque,
+  until the robot stops being autonomous (the light goes off). Then the push is blended
+  out over ``push_rise_s`` while the impedance takes over on a new intended trajectory
+  from the robot's current pose and velocity through the new via point and the rest of
+  the segment (duration: the planned one times the remaining share of the path length);
+  the person cues at its end and guides the following segments until the robot is
+  autonomous again, then lets go again. If the robot is still autonomous after
+  ``push_timeout_s`` of pushing, the person gives up and lets go. A robot that, later,
+  runs the old path again is not pushed a second time.
+
+Use
+---
+::
+
+    op = Operator(task=Task([Segment(via=[(p0, Q0), (p1, Q1)], duration_s=3.0), ...]),
+                  params=OperatorParams(), seed=0, modification=None)
+    w, cue = op.step(t, p, Q, v, autonomous=flag)   # every control step
+
+``step`` takes the time (s, non-decreasing), the end-effector position (3,), unit
+quaternion ``[w, x, y, z]`` (4,) and twist ``[p_dot; omega]`` (6,, world frame), and
+returns the wrench (6,) the person applies on the robot and whether a cue is given on
+this step. The first call starts the first segment ``start_delay_s`` later (holding the
+robot still until then). Pass ``out=`` (a float64 array of shape (6,)) to have the wrench
+written there instead of a new array.
+
+Per-step cost: about 8-12 us while guiding (one small numpy dot for the intended
+trajectory, the rest in plain floats); each segment's trajectory is built once, when it
+starts (about 0.3 ms).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any, Dict, List, Optional, Sequence, Tuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .trajectory import (
+    ROT_LENGTH_SCALE_M,
+    MinJerkPath,
+    min_jerk_fractions,
+    quat_angle,
+    quat_mul,
+    rotvec_to_quat,
+)
+
+__all__ = [
+    "OperatorParamError",
+    "OperatorParams",
+    "Segment",
+    "Task",
+    "Modification",
+    "SegmentPlan",
+    "Operator",
+    "GUIDING",
+    "RELEASING",
+    "OFF",
+    "PUSHING",
+]
+
+FloatArray = NDArray[np.float64]
+Pose = Tuple[ArrayLike, ArrayLike]
+
+#: Operator modes (``Operator.mode``).
+GUIDING = "guiding"
+RELEASING = "releasing"
+OFF = "off"
+PUSHING = "pushing"
+
+
+class OperatorParamError(ValueError):
+    """An operator parameter (or task, segment, modification field) is out of range."""
+
+
+_INF = math.inf
+
+
+@dataclass
+class OperatorParams:
+    """Parameters of the simulated operator. Units are in the names.
+
+    The hand impedance values are picked inside published ranges of human arm and hand
+    impedance before any result was measured (DESIGN.md); scenarios sweep stiffness and
+    yield time around them.
+    """
+
+    hand_stiffness_N_per_m: float = 200.0
+    """K_h, translational hand stiffness (N/m), isotropic; range (0, 5000].
+    Endpoint stiffness of a relaxed human arm is a few hundred N/m: postural stiffness
+    ellipses with axes of roughly 100-700 N/m (Mussa-Ivaldi, Hogan & Bizzi 1985, J.
+    Neurosci. 5(10):2732-2743), a few hundred N/m during reaching, rising with
+    co-contraction (Burdet et al. 2001, Nature 414:446-449; Perreault, Kirsch & Crago 2004,
+    Exp. Brain Res. 157:507-517). Nominal 200 N/m: relaxed, guiding a compliant robot.
+    DESIGN.md's prototype: 150-300 N/m reached autonomy, 400 N/m (with 0.3 s yield) did not."""
+
+    hand_damping_Ns_per_m: float = 25.0
+    """D_h, translational hand damping (N s/m), isotropic; range [0, 500].
+    Reported human hand/arm endpoint viscosity is of the order of 5-50 N s/m (Tsuji et al.
+    1995, Biol. Cybern. 72:475-485; Perreault et al. 2004). Nominal 25 N s/m, a damping
+    ratio of about 0.6-0.7 with 200 N/m and a 1-1.5 kg effective hand mass."""
+
+    hand_rot_stiffness_Nm_per_rad: float = 3.0
+    """K_rot, rotational stiffness of the grip (N m/rad), isotropic; range [0, 200].
+    Passive wrist stiffness is about 1-2.5 N m/rad (Formica et al. 2012, J. Neurophysiol.
+    108:1158-1166), several times more with co-contraction. Nominal 3 N m/rad."""
+
+    hand_rot_damping_Nms_per_rad: float = 0.2
+    """D_rot, rotational damping of the grip (N m s/rad), isotropic; range [0, 20].
+    Wrist viscosity is of the order of 0.02-0.3 N m s/rad, rising with activation (Gielen &
+    Houk 1984, J. Neurophysiol. 52(3):553-569). Nominal 0.2 N m s/rad."""
+
+    yield_time_s: float = 0.2
+    """Time constant (s) with which the person yields to a deviation across the path;
+    range [0.001, 100]. Voluntary responses to a perturbation of the hand start about
+    0.1 s after it (long-latency and voluntary responses, e.g. Pruszynski & Scott 2012,
+    Exp. Brain Res. 218:341-359); DESIGN.md's prototype reached autonomy with 0.1-0.3 s.
+    Nominal 0.2 s."""
+
+    yield_gain: float = 1.0
+    """Share (-) of the perpendicular deviation the person eventually accepts; range
+    [0, 1]. 1: after a few yield times the person no longer pushes back across the path;
+    0: no yielding (pure impedance to the intended path). Nominal 1 (assumed; swept)."""
+
+    yield_speed_ref_m_per_s: float = 0.02
+    """v_ref (m/s) of the speed weighting of the translational yield projector; range
+    (0, 1]. Below about this intended speed the person does not yield (holds the goal).
+    Nominal 0.02 m/s, a few percent of a pick-and-place peak speed (0.2-0.5 m/s)."""
+
+    yield_rate_ref_rad_per_s: float = 0.1
+    """omega_ref (rad/s) of the rate weighting of the rotational yield projector; range
+    (0, 10]. Nominal 0.1 rad/s (about 6 deg/s)."""
+
+    via_noise_m: float = 0.01
+    """Std (m, per axis) of the per-repetition offset of interior via points; range
+    [0, 0.2]. Nominal 1 cm: mid-path spread of repeated free reaching movements, of the
+    order of a centimetre (assumed; within the paper's fixture radius r_bar = 2 cm)."""
+
+    via_noise_rad: float = 0.03
+    """Std (rad, per axis) of the per-repetition rotation of interior via orientations;
+    range [0, 0.5]. Nominal 0.03 rad (1.7 deg; assumed, within theta_bar = 10 deg)."""
+
+    end_noise_m: float = 0.002
+    """Std (m, per axis) of the per-repetition offset of a segment's end point (grasp and
+    place spots are aimed at); range [0, 0.05]. Nominal 2 mm (endpoint scatter of aimed
+    movements is a few mm, e.g. van Beers, Haggard & Wolpert 2004, J. Neurophysiol.
+    91:1050-1063)."""
+
+    end_noise_rad: float = 0.01
+    """Std (rad, per axis) of the per-repetition rotation of a segment's end orientation;
+    range [0, 0.2]. Nominal 0.01 rad (0.6 deg; assumed)."""
+
+    timing_std: float = 0.05
+    """Std (-) of the log of the factor scaling each segment's duration; range [0, 0.5].
+    Nominal 0.05 (about 5 % movement-time variability between repetitions; assumed)."""
+
+    dwell_min_s: float = 0.3
+    """Shortest wait (s) at a segment end before the cue; range [0, 10]. Nominal 0.3 s."""
+
+    dwell_max_s: float = 0.6
+    """Longest wait (s) at a segment end before the cue; range [dwell_min_s, 10]. Nominal
+    0.6 s (the pause to grasp or release and tap the hand)."""
+
+    start_delay_s: float = 0.5
+    """Time (s) from the first ``step`` to the start of the first segment (the person holds
+    the robot still meanwhile); range [0, 60]. Nominal 0.5 s."""
+
+    let_go_after_s: float = 0.5
+    """How long (s) the robot must have been autonomous, without a break, before the
+    person lets go; range [0, 10]. Nominal 0.5 s (noticing the light and deciding)."""
+
+    release_time_s: float = 0.1
+    """Duration (s) of the linear release ramp of the wrench when letting go; range
+    [0, 2]. Nominal 0.1 s (opening the hand)."""
+
+    rest_speed_m_per_s: float = 0.005
+    """Below this end-effector speed (m/s) the person sees the robot at rest (while off);
+    range (0, 1]. Nominal 5 mm/s."""
+
+    rest_rate_rad_per_s: float = 0.05
+    """Below this angular rate (rad/s) the robot looks at rest; range (0, 10]. Nominal
+    0.05 rad/s (3 deg/s)."""
+
+    move_speed_m_per_s: float = 0.03
+    """Above this speed (m/s) the robot looks moving; range (rest_speed_m_per_s, 10].
+    Nominal 3 cm/s."""
+
+    move_rate_rad_per_s: float = 0.2
+    """Above this angular rate (rad/s) the robot looks moving; range
+    (rest_rate_rad_per_s, 100]. Nominal 0.2 rad/s."""
+
+    arrival_tol_m: float = 0.03
+    """Distance (m) to a segment's nominal end within which a robot at rest has finished
+    that segment (as a person judges it); range (0, 1]. Nominal 3 cm."""
+
+    arrival_tol_rad: float = 0.2
+    """Angle (rad) to a segment's nominal end orientation within which a robot at rest has
+    finished that segment; range (0, pi]. Nominal 0.2 rad (11 deg)."""
+
+    push_force_N: float = 10.0
+    """Force (N) of the modification push once risen; range (0, 200]. Nominal 10 N
+    (DESIGN.md, "Scenarios and metrics": about 10 N within 0.2 s)."""
+
+    push_rise_s: float = 0.2
+    """Rise time (s) of the push force (10-15-6 profile), also the blend time from the
+    push to the impedance; range (0, 5]. Nominal 0.2 s (DESIGN.md)."""
+
+    push_timeout_s: float = 2.0
+    """Pushing longer than this (s) without the robot leaving autonomy, the person gives up
+    and lets go; range [push_rise_s, 60]. Nominal 2 s."""
+
+    _RANGES = {
+        # name: (low, low_inclusive, high, high_inclusive)
+        "hand_stiffness_N_per_m": (0.0, False, 5000.0, True),
+        "hand_damping_Ns_per_m": (0.0, True, 500.0, True),
+        "hand_rot_stiffness_Nm_per_rad": (0.0, True, 200.0, True),
+        "hand_rot_damping_Nms_per_rad": (0.0, True, 20.0, True),
+        "yield_time_s": (0.001, True, 100.0, True),
+        "yield_gain": (0.0, True, 1.0, True),
+        "yield_speed_ref_m_per_s": (0.0, False, 1.0, True),
+        "yield_rate_ref_rad_per_s": (0.0, False, 10.0, True),
+        "via_noise_m": (0.0, True, 0.2, True),
+        "via_noise_rad": (0.0, True, 0.5, True),
+        "end_noise_m": (0.0, True, 0.05, True),
+        "end_noise_rad": (0.0, True, 0.2, True),
+        "timing_std": (0.0, True, 0.5, True),
+        "dwell_min_s": (0.0, True, 10.0, True),
+        "dwell_max_s": ("dwell_min_s", True, 10.0, True),
+        "start_delay_s": (0.0, True, 60.0, True),
+        "let_go_after_s": (0.0, True, 10.0, True),
+        "release_time_s": (0.0, True, 2.0, True),
+        "rest_speed_m_per_s": (0.0, False, 1.0, True),
+        "rest_rate_rad_per_s": (0.0, False, 10.0, True),
+        "move_speed_m_per_s": ("rest_speed_m_per_s", False, 10.0, True),
+        "move_rate_rad_per_s": ("rest_rate_rad_per_s", False, 100.0, True),
+        "arrival_tol_m": (0.0, False, 1.0, True),
+        "arrival_tol_rad": (0.0, False, math.pi, True),
+        "push_force_N": (0.0, False, 200.0, True),
+        "push_rise_s": (0.0, False, 5.0, True),
+        "push_timeout_s": ("push_rise_s", True, 60.0, True),
+    }
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            name = f.name
+            value = getattr(self, name)
+            lo, lo_inc, hi, hi_inc = self._RANGES[name]
+            lo_name = None
+            if isinstance(lo, str):
+                lo_name, lo = lo, getattr(self, lo)
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+            if ok:
+                x = float(value)
+                ok = math.isfinite(x) and (x >= lo if lo_inc else x > lo) and (x <= hi if hi_inc else x < hi)
+            if not ok:
+                lo_txt = f"{lo_name} = {lo!r}" if lo_name else repr(lo)
+                raise OperatorParamError(
+                    f"OperatorParams.{name} = {value!r} is out of range: allowed "
+                    f"{'[' if lo_inc else '('}{lo_txt}, {hi!r}{']' if hi_inc else ')'}"
+                )
+            setattr(self, name, float(value))
+
+
+# ------------------------------------------------------------------------ the task
+
+
+def _pose_arrays(pose: Any, what: str) -> Tuple[FloatArray, FloatArray]:
+    try:
+        p, q = pose
+    except (TypeError, ValueError):
+        raise OperatorParamError(f"{what}: expected a pose (p, Q), got {pose!r}") from None
+    p = np.array(p, dtype=float).reshape(-1)
+    q = np.array(q, dtype=float).reshape(-1)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise OperatorParamError(f"{what}: position must be 3 finite numbers, got {p.tolist()}")
+    if q.shape != (4,) or not np.all(np.isfinite(q)):
+        raise OperatorParamError(f"{what}: quaternion must be 4 finite numbers [w, x, y, z], got {q.tolist()}")
+    n = float(np.linalg.norm(q))
+    if abs(n - 1.0) > 1e-6:
+        raise OperatorParamError(f"{what}: quaternion must have unit norm (within 1e-6), got norm {n!r}")
+    return p, q / n
+
+
+@dataclass
+class Segment:
+    """One motion segment of the task, between two cues.
+
+    via: poses ``(p (3,), Q (4,) [w, x, y, z])``, at least 2; ``via[0]`` is the nominal
+        start (the realised trajectory starts at the robot's pose), ``via[-1]`` the end.
+    duration_s: nominal duration (s) from the start to the last via point, in (0, 600].
+    stop_at_via: pass the via points at rest (one minimum-jerk movement between each
+        pair, e.g. translate, then rotate in place) instead of the smooth spline.
+    via_fractions: via times as fractions of the duration (0, increasing, 1); default
+        from the path length (:func:`progauto.trajectory.min_jerk_fractions`).
+    """
+
+    via: Sequence[Pose]
+    duration_s: float
+    stop_at_via: bool = False
+    via_fractions: Optional[Sequence[float]] = None
+    positions: FloatArray = field(init=False, repr=False)
+    quaternions: FloatArray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        via = list(self.via)
+        if len(via) < 2:
+            raise OperatorParamError(f"Segment.via: need at least 2 via poses, got {len(via)}")
+        arrs = [_pose_arrays(v, f"Segment.via[{k}]") for k in range(len(via)) for v in [via[k]]]
+        self.positions = np.array([a[0] for a in arrs])
+        self.quaternions = np.array([a[1] for a in arrs])
+        d = self.duration_s
+        if not isinstance(d, (int, float)) or isinstance(d, bool) or not (0.0 < float(d) <= 600.0):
+            raise OperatorParamError(f"Segment.duration_s = {d!r} is out of range: allowed (0, 600]")
+        self.duration_s = float(d)
+        if self.via_fractions is not None:
+            fr = np.array(self.via_fractions, dtype=float).reshape(-1)
+            if (
+                fr.shape != (len(via),)
+                or not np.all(np.isfinite(fr))
+                or fr[0] != 0.0
+                or fr[-1] != 1.0
+                or np.any(np.diff(fr) <= 0.0)
+            ):
+                raise OperatorParamError(
+                    f"Segment.via_fractions = {list(self.via_fractions)!r}: need {len(via)} "
+                    "strictly increasing values from 0 to 1"
+                )
+            self.via_fractions = tuple(fr.tolist())
+        # Build once to check the orientations fit the spline's chart.
+        try:
+            MinJerkPath(
+                self.fractions(self.positions, self.quaternions) * self.duration_s,
+                self.positions,
+                self.quaternions,
+                stop_at_via=self.stop_at_via,
+            )
+        except ValueError as e:
+            raise OperatorParamError(f"Segment.via: {e}") from None
+
+    def fractions(self, positions: FloatArray, quaternions: FloatArray) -> FloatArray:
+        """Via time fractions for these (possibly offset) via poses."""
+        if self.via_fractions is not None:
+            return np.array(self.via_fractions, dtype=float)
+        return min_jerk_fractions(positions, quaternions, stop_at_via=self.stop_at_via)
+
+
+@dataclass
+class Task:
+    """The repeated task: segments in order; the end of each is the start of the next and
+    the last one ends where the first starts (within 1e-4 m and 1e-3 rad)."""
+
+    segments: Sequence[Segment]
+
+    def __post_init__(self) -> None:
+        segs = list(self.segments)
+        if not segs:
+            raise OperatorParamError("Task.segments: need at least one segment")
+        for k, s in enumerate(segs):
+            if not isinstance(s, Segment):
+                raise OperatorParamError(f"Task.segments[{k}]: expected a Segment, got {type(s).__name__}")
+        n = len(segs)
+        for k in range(n):
+            a, b = segs[k], segs[(k + 1) % n]
+            dp = float(np.linalg.norm(a.positions[-1] - b.positions[0]))
+            da = float(quat_angle(a.quaternions[-1], b.quaternions[0]))
+            if dp > 1e-4 or da > 1e-3:
+                raise OperatorParamError(
+                    f"Task.segments: segment {k} ends {dp:.4g} m / {da:.4g} rad away from the start "
+                    f"of segment {(k + 1) % n} (the task is repeated: segments must join, "
+                    "and the last must end at the first one's start)"
+                )
+        self.segments = tuple(segs)
+
+
+@dataclass
+class Modification:
+    """A change the person imposes from cycle ``from_cycle`` on: ``via_point`` (a pose
+    ``(p, Q)``) inserted in segment ``segment`` before its via ``insert_at`` (1 ...
+    len(via) - 1; default the middle, ``len(via) // 2``). ``grab_after_s``: if the robot
+    is autonomous, the person grabs this long (s, in [0, 60]) after the robot starts moving
+    in that segment."""
+
+    segment: int
+    from_cycle: int
+    via_point: Pose
+    insert_at: Optional[int] = None
+    grab_after_s: float = 0.5
+
+
+@dataclass(frozen=True)
+class SegmentPlan:
+    """One repetition of a segment, as the person intends it (:meth:`Operator.plan`).
+
+    positions (m, 3) / quaternions (m, 4): via poses with this repetition's offsets
+    (``[0]`` is the nominal start, replaced by the robot's pose when executed);
+    fractions (m,): via times / duration; duration_s: this repetition's duration (s);
+    dwell_s: wait at the end before the cue (s); modified: the modification's via point is
+    included (at index ``insert_at``).
+    """
+
+    cycle: int
+    segment: int
+    positions: FloatArray
+    quaternions: FloatArray
+    fractions: FloatArray
+    duration_s: float
+    dwell_s: float
+    stop_at_via: bool
+    modified: bool
+    insert_at: Optional[int]
+
+
+def _smooth01(x: float) -> float:
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+
+
+def _path_length(pos: FloatArray, quat: FloatArray) -> float:
+    return float(
+        np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))
+        + ROT_LENGTH_SCALE_M * np.sum(quat_angle(quat[1:], quat[:-1]))
+    )
+
+
+class Operator:
+    """The simulated person (see the module docstring for the behaviour).
+
+    Parameters
+    ----------
+    task : the repeated :class:`Task`.
+    params : :class:`OperatorParams` (defaults: the nominal person).
+    seed : non-negative int; every repetition's variation is drawn from
+        ``numpy.random.default_rng((seed, cycle, segment))``.
+    modification : optional :class:`Modification`.
+
+    Attributes (read-only)
+    ----------------------
+    cycle, segment : the task cycle (0 = the first, free demonstration) and segment the
+        person is executing; while off, the segment whose end they wait to see.
+    holding : the person's hand is on the robot (mode guiding, releasing or pushing).
+    mode : ``"guiding"``, ``"releasing"``, ``"off"`` or ``"pushing"``.
+    path : the current intended :class:`~progauto.trajectory.MinJerkPath` (None before
+        the first step).
+    push_start_time : time (s) the modification push started, or None.
+    events : list of ``(t, kind, cycle, segment)`` with kind in ``"start"``,
+        ``"cue"``, ``"segment_end"`` (a segment ended without a cue, the robot being
+        autonomous), ``"release"``, ``"let_go"``, ``"robot_segment_end"`` (seen while
+        off), ``"grab"``, ``"push_end"``, ``"give_up"``.
+    """
+
+    def __init__(
+        self,
+        task: Task,
+        params: Optional[OperatorParams] = None,
+        seed: int = 0,
+        modification: Optional[Modification] = None,
+    ) -> None:
+        if not isinstance(task, Task):
+            raise TypeError(f"task: expected a Task, got {type(task).__name__}")
+        self.task = task
+        self.params = OperatorParams() if params is None else params
+        if not isinstance(self.params, OperatorParams):
+            raise TypeError(f"params: expected OperatorParams, got {type(self.params).__name__}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise OperatorParamError(f"seed = {seed!r}: expected a non-negative int")
+        self.seed = int(seed)
+        self.modification = modification
+        self._mod_pose: Optional[Tuple[FloatArray, FloatArray]] = None
+        self._mod_insert = 0
+        if modification is not None:
+            self._check_modification(modification)
+
+        P = self.params
+        self._K = P.hand_stiffness_N_per_m
+        self._D = P.hand_damping_Ns_per_m
+        self._Kr = P.hand_rot_stiffness_Nm_per_rad
+        self._Dr = P.hand_rot_damping_Nms_per_rad
+        self._Ty = P.yield_time_s
+        self._gy = P.yield_gain
+        self._vref2 = P.yield_speed_ref_m_per_s**2
+        self._wref2 = P.yield_rate_ref_rad_per_s**2
+        self._ends_p = [s.positions[-1].tolist() for s in task.segments]
+        self._ends_q = [s.quaternions[-1].tolist() for s in task.segments]
+        self._cos_arr = math.cos(0.5 * P.arrival_tol_rad)
+
+        self._n_seg = len(task.segments)
+        self._started = False
+        self._mode = GUIDING
+        self._cycle = 0
+        self._segment = 0
+        self.path: Optional[MinJerkPath] = None
+        self._sample: Any = None
+        self._t_next = _INF  # time of the segment end (after the dwell)
+        self._t_prev = -_INF
+        self._alpha_dt = -1.0
+        self._alpha = 0.0
+        self._yp = (0.0, 0.0, 0.0)
+        self._yr = (0.0, 0.0, 0.0)
+        self._last: Optional[Tuple[Any, ...]] = None
+        self._auto_since: Optional[float] = None
+        self._release_t0 = 0.0
+        self._moved = False
+        self._t_moved = 0.0
+        self._mod_pending = modification is not None
+        self._push_t0 = 0.0
+        self._push_dir = (0.0, 0.0, 0.0)
+        self._blend_t0 = -_INF
+        self._blend_end = -_INF
+        self._blend_F = (0.0,) * 6
+        self.push_start_time: Optional[float] = None
+        self.events: List[Tuple[float, str, int, int]] = []
+        self._plan_cache: Dict[Tuple[int, int], SegmentPlan] = {}
+
+    # ----------------------------------------------------------------- properties
+
+    @property
+    def cycle(self) -> int:
+        return self._cycle
+
+    @property
+    def segment(self) -> int:
+        return self._segment
+
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    @property
+    def holding(self) -> bool:
+        return self._mode != OFF
+
+    def intended_pose(self, t: float) -> Optional[Tuple[FloatArray, FloatArray]]:
+        """The intended pose (p, Q) of the current intended trajectory at ``t`` (held at its
+        ends outside its time span), without the yield offset; None before the first step."""
+        if self.path is None:
+            return None
+        return self.path.pose(float(t))
+
+    @property
+    def hand_target(self) -> Optional[Tuple[FloatArray, FloatArray]]:
+        """The hand target (p_h, Q_h) of the last step that applied the impedance, or None."""
+        if self._last is None:
+            return None
+        S, ox, oy, oz, Yx, Yy, Yz = self._last
+        p_h = np.array([S[0] + ox, S[1] + oy, S[2] + oz])
+        Q_h = quat_mul(rotvec_to_quat([Yx, Yy, Yz]), np.array(S[3:7]))
+        return p_h, Q_h
+
+    # ------------------------------------------------------------------- planning
+
+    def _check_modification(self, m: Modification) -> None:
+        n = len(self.task.segments)
+        if isinstance(m.segment, bool) or not isinstance(m.segment, (int, np.integer)) or not 0 <= m.segment < n:
+            raise OperatorParamError(f"Modification.segment = {m.segment!r} is out of range: allowed 0 ... {n - 1}")
+        if isinstance(m.from_cycle, bool) or not isinstance(m.from_cycle, (int, np.integer)) or m.from_cycle < 0:
+            raise OperatorParamError(f"Modification.from_cycle = {m.from_cycle!r}: expected an int >= 0")
+        nv = len(self.task.segments[m.segment].positions)
+        ins = nv // 2 if m.insert_at is None else m.insert_at
+        if isinstance(ins, bool) or not isinstance(ins, (int, np.integer)) or not 1 <= ins <= nv - 1:
+            raise OperatorParamError(f"Modification.insert_at = {m.insert_at!r} is out of range: allowed 1 ... {nv - 1}")
+        g = m.grab_after_s
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not (0.0 <= float(g) <= 60.0):
+            raise OperatorParamError(f"Modification.grab_after_s = {g!r} is out of range: allowed [0, 60]")
+        self._mod_pose = _pose_arrays(m.via_point, "Modification.via_point")
+        self._mod_insert = int(ins)
+        seg = self.task.segments[m.segment]
+        pos = np.insert(seg.positions, self._mod_insert, self._mod_pose[0], axis=0)
+        quat = np.insert(seg.quaternions, self._mod_insert, self._mod_pose[1], axis=0)
+        try:
+            MinJerkPath(seg.fractions(pos, quat) * seg.duration_s, pos, quat, stop_at_via=seg.stop_at_via)
+        except ValueError as e:
+            raise OperatorParamError(f"Modification.via_point: {e}") from None
+
+    def plan(self, cycle: int, segment: int) -> SegmentPlan:
+        """The person's intention for ``segment`` in ``cycle`` (deterministic in the seed)."""
+        key = (int(cycle), int(segment))
+        cached = self._plan_cache.get(key)
+        if cached is not None:
+            return cached
+        if not 0 <= key[1] < self._n_seg or key[0] < 0:
+            raise ValueError(f"plan: no segment {segment} in cycle {cycle}")
+        P = self.params
+        seg = self.task.segments[key[1]]
+        rng = np.random.default_rng((self.seed, key[0], key[1]))
+        factor = math.exp(P.timing_std * float(rng.standard_normal()))
+        dwell = float(rng.uniform(P.dwell_min_s, P.dwell_max_s))
+        m = len(seg.positions)
+        sd_p = np.full((m, 1), P.via_noise_m)
+        sd_r = np.full((m, 1), P.via_noise_rad)
+        sd_p[-1], sd_r[-1] = P.end_noise_m, P.end_noise_rad
+        dp = rng.standard_normal((m, 3)) * sd_p
+        dr = rng.standard_normal((m, 3)) * sd_r
+        dp[0] = 0.0
+        dr[0] = 0.0
+        pos = seg.positions + dp
+        quat = quat_mul(rotvec_to_quat(dr), seg.quaternions)
+        mod = self.modification
+        modified = mod is not None and key[1] == mod.segment and key[0] >= mod.from_cycle
+        insert_at: Optional[int] = None
+        if modified:
+            assert self._mod_pose is not None
+            mp = self._mod_pose[0] + rng.standard_normal(3) * P.via_noise_m
+            mq = quat_mul(rotvec_to_quat(rng.standard_normal(3) * P.via_noise_rad), self._mod_pose[1])
+            insert_at = self._mod_insert
+            pos = np.insert(pos, insert_at, mp, axis=0)
+            quat = np.insert(quat, insert_at, mq, axis=0)
+        if seg.via_fractions is not None and modified:
+            # Keep the given fractions for the original vias; place the new one by length.
+            fr = min_jerk_fractions(pos, quat, stop_at_via=seg.stop_at_via)
+        else:
+            fr = seg.fractions(pos, quat)
+        plan = SegmentPlan(
+            cycle=key[0],
+            segment=key[1],
+            positions=pos,
+            quaternions=quat,
+            fractions=fr,
+            duration_s=seg.duration_s * factor,
+            dwell_s=dwell,
+            stop_at_via=seg.stop_at_via,
+            modified=modified,
+            insert_at=insert_at,
+        )
+        if len(self._plan_cache) > 64:
+            self._plan_cache.clear()
+        self._plan_cache[key] = plan
+        return plan
+
+    def _start_segment(self, t_start: float, p: Sequence[float], q: Sequence[float]) -> None:
+        """Intended trajectory of (cycle, segment) from the robot's pose at t_start."""
+        plan = self.plan(self._cycle, self._segment)
+        pos = plan.positions.copy()
+        quat = plan.quaternions.copy()
+        pos[0] = p
+        quat[0] = q
+        self._set_path(MinJerkPath(t_start + plan.fractions * plan.duration_s, pos, quat, stop_at_via=plan.stop_at_via))
+        self._t_next = self.path.t1 + plan.dwell_s  # type: ignore[union-attr]
+        if plan.modified:
+            self._mod_pending = False
+
+    def _start_modified_rest(self, t: float, p: Sequence[float], q: Sequence[float], v: Sequence[float]) -> None:
+        """After the push: from the robot's pose and velocity through the new via point
+        and the rest of the modified segment."""
+        plan = self.plan(self._cycle, self._segment)
+        ins = plan.insert_at
+        assert ins is not None
+        pos = np.vstack([np.asarray(p, dtype=float)[None, :], plan.positions[ins:]])
+        quat = np.vstack([np.asarray(q, dtype=float)[None, :], plan.quaternions[ins:]])
+        share = _path_length(pos, quat) / max(_path_length(plan.positions, plan.quaternions), 1e-9)
+        duration = max(plan.duration_s * min(share, 1.0), 0.3)
+        fr = min_jerk_fractions(pos, quat, stop_at_via=plan.stop_at_via)
+        self._set_path(
+            MinJerkPath(t + fr * duration, pos, quat, stop_at_via=plan.stop_at_via, v0=v[:3], omega0=v[3:])
+        )
+        self._t_next = self.path.t1 + plan.dwell_s  # type: ignore[union-attr]
+        self._mod_pending = False
+
+    def _set_path(self, path: MinJerkPath) -> None:
+        self.path = path
+        self._sample = path.sample
+
+    def _next_segment(self) -> None:
+        self._segment += 1
+        if self._segment >= self._n_seg:
+            self._segment = 0
+            self._cycle += 1
+
+    # ------------------------------------------------------------------------ step
+
+    def step(
+        self,
+        t: float,
+        p: ArrayLike,
+        Q: ArrayLike,
+        v: ArrayLike,
+        autonomous: bool = False,
+        out: Optional[FloatArray] = None,
+    ) -> Tuple[FloatArray, bool]:
+        """Advance the person to time ``t`` and return ``(wrench, cue)``.
+
+        t: time (s), non-decreasing between calls. p: end-effector position (3,), m.
+        Q: end-effector unit quaternion [w, x, y, z] (4,). v: twist [p_dot; omega] (6,),
+        m/s and rad/s, world frame. autonomous: the robot shows it moves by itself.
+        out: optional float64 array (6,) to write the wrench into (returned).
+        Returns the wrench [F; tau] (N, N m; world frame, at the end-effector point) the
+        person applies on the robot, and whether a cue is given on this step.
+        """
+        try:
+            px, py, pz = p.tolist() if type(p) is np.ndarray else p  # type: ignore[union-attr]
+            qw, qx, qy, qz = Q.tolist() if type(Q) is np.ndarray else Q  # type: ignore[union-attr]
+            vx, vy, vz, wx, wy, wz = v.tolist() if type(v) is np.ndarray else v  # type: ignore[union-attr]
+            t = float(t)
+            chk = float(px + py + pz + qw + qx + qy + qz + vx + vy + vz + wx + wy + wz + t)
+            n2 = float(qw * qw + qx * qx + qy * qy + qz * qz)
+        except (TypeError, ValueError) as e:
+            raise ValueError(
+                f"step: expected t (scalar), p (3,), Q (4,), v (6,) numbers ({e})"
+            ) from None
+        if not math.isfinite(chk):
+            raise ValueError(f"step: non-finite input (t={t!r}, p={p!r}, Q={Q!r}, v={v!r})")
+        if abs(n2 - 1.0) > 1e-3:
+            raise ValueError(f"step: Q must be a unit quaternion, got norm {math.sqrt(n2)!r}")
+        if t < self._t_prev:
+            raise ValueError(f"step: t = {t!r} is earlier than the previous step's t = {self._t_prev!r}")
+        dt = 0.0 if self._t_prev == -_INF else t - self._t_prev
+        self._t_prev = t
+        if not self._started:
+            self._started = True
+            self._start_segment(t + self.params.start_delay_s, (px, py, pz), (qw, qx, qy, qz))
+            self.events.append((t, "start", 0, 0))
+
+        cue = False
+        mode = self._mode
+        W: Optional[Tuple[float, ...]] = None
+        if mode == OFF:
+            self._observe(t, px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz, autonomous)
+            mode = self._mode
+        if mode == PUSHING:
+            el = t - self._push_t0
+            if not autonomous:
+                # The robot gave way: blend the push out while the impedance takes over.
+                f = self.params.push_force_N * _smooth01(el / self.params.push_rise_s)
+                ux, uy, uz = self._push_dir
+                self._blend_F = (f * ux, f * uy, f * uz, 0.0, 0.0, 0.0)
+                self._blend_t0 = t
+                self._blend_end = t + self.params.push_rise_s
+                self._start_modified_rest(t, (px, py, pz), (qw, qx, qy, qz), (vx, vy, vz, wx, wy, wz))
+                self._mode = mode = GUIDING
+                self._auto_since = None
+                self.events.append((t, "push_end", self._cycle, self._segment))
+            elif el >= self.params.push_timeout_s:
+                self._mode = mode = OFF
+                self._enter_off(t, px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)
+                self.events.append((t, "give_up", self._cycle, self._segment))
+            else:
+                f = self.params.push_force_N * _smooth01(el / self.params.push_rise_s)
+                ux, uy, uz = self._push_dir
+                W = (f * ux, f * uy, f * uz, 0.0, 0.0, 0.0)
+        if mode == GUIDING or mode == RELEASING:
+            if autonomous:
+                if self._auto_since is None:
+                    self._auto_since = t
+                elif mode == GUIDING and t - self._auto_since >= self.params.let_go_after_s:
+                    self._mode = mode = RELEASING
+                    self._release_t0 = t
+                    self.events.append((t, "release", self._cycle, self._segment))
+            else:
+                self._auto_since = None
+            if t >= self._t_next:
+                if mode == GUIDING and not autonomous:
+                    cue = True
+                    self.events.append((t, "cue", self._cycle, self._segment))
+                else:
+                    self.events.append((t, "segment_end", self._cycle, self._segment))
+                self._next_segment()
+                self._start_segment(t, (px, py, pz), (qw, qx, qy, qz))
+            W = self._impedance(t, dt, px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)
+            if t < self._blend_end:
+                b = 1.0 - _smooth01((t - self._blend_t0) / (self._blend_end - self._blend_t0))
+                bF = self._blend_F
+                W = tuple(W[i] + b * bF[i] for i in range(6))
+            if mode == RELEASING:
+                rt = self.params.release_time_s
+                s = 0.0 if rt <= 0.0 else 1.0 - (t - self._release_t0) / rt
+                if s <= 0.0:
+                    self._mode = OFF
+                    self._enter_off(t, px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)
+                    self.events.append((t, "let_go", self._cycle, self._segment))
+                    W = None
+                else:
+                    W = tuple(s * w for w in W)
+        if out is None:
+            return (np.zeros(6) if W is None else np.array(W)), cue
+        if W is None:
+            out.fill(0.0)
+        else:
+            out[:] = W
+        return out, cue
+
+    def _impedance(
+        self, t: float, dt: float,
+        px: float, py: float, pz: float, qw: float, qx: float, qy: float, qz: float,
+        vx: float, vy: float, vz: float, wx: float, wy: float, wz: float,
+    ) -> Tuple[float, ...]:  # fmt: skip
+        S = self._sample(t)
+        pix, piy, piz, aw, ax, ay, az, vix, viy, viz, wix, wiy, wiz = S
+        Ty = self._Ty
+        g = self._gy
+        if dt != self._alpha_dt:
+            self._alpha_dt = dt
+            self._alpha = -math.expm1(-dt / Ty)
+        al = self._alpha
+
+        # --- translation: yield across the intended velocity
+        ex, ey, ez = px - pix, py - piy, pz - piz
+        s2 = vix * vix + viy * viy + viz * viz
+        den = 1.0 / (s2 + self._vref2)
+        d = (vix * ex + viy * ey + viz * ez) * g
+        tx = (s2 * g * ex - vix * d) * den
+        ty = (s2 * g * ey - viy * d) * den
+        tz = (s2 * g * ez - viz * d) * den
+        yx, yy, yz = self._yp
+        yx += al * (tx - yx)
+        yy += al * (ty - yy)
+        yz += al * (tz - yz)
+        self._yp = (yx, yy, yz)
+        d = vix * yx + viy * yy + viz * yz
+        ox = (s2 * yx - vix * d) * den
+        oy = (s2 * yy - viy * d) * den
+        oz = (s2 * yz - viz * d) * den
+        ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty  # dy/dt
+        d = vix * ux + viy * uy + viz * uz
+        K, D = self._K, self._D
+        Fx = K * (pix + ox - px) + D * (vix + (s2 * ux - vix * d) * den - vx)
+        Fy = K * (piy + oy - py) + D * (viy + (s2 * uy - viy * d) * den - vy)
+        Fz = K * (piz + oz - pz) + D * (viz + (s2 * uz - viz * d) * den - vz)
+
+        # --- orientation: q_e = Q_i * Q^-1 (w >= 0), r_e = rotvec(q_e) = -(deviation)
+        ew = aw * qw + ax * qx + ay * qy + az * qz
+        ea = -aw * qx + ax * qw - ay * qz + az * qy
+        eb = -aw * qy + ax * qz + ay * qw - az * qx
+        ec = -aw * qz - ax * qy + ay * qx + az * qw
+        if ew < 0.0:
+            ew, ea, eb, ec = -ew, -ea, -eb, -ec
+        n = math.sqrt(ea * ea + eb * eb + ec * ec)
+        k = 2.0 / ew if n < 1e-9 else 2.0 * math.atan2(n, ew) / n
+        rx, ry, rz = k * ea, k * eb, k * ec
+        w2 = wix * wix + wiy * wiy + wiz * wiz
+        rden = 1.0 / (w2 + self._wref2)
+        # yield target g * P_omega * (-r_e); P_omega = (|w|^2 I - w w^T) / (|w|^2 + w_ref^2)
+        d = (wix * rx + wiy * ry + wiz * rz) * g
+        w2g = w2 * g
+        tx = (wix * d - w2g * rx) * rden
+        ty = (wiy * d - w2g * ry) * rden
+        tz = (wiz * d - w2g * rz) * rden
+        yx, yy, yz = self._yr
+        yx += al * (tx - yx)
+        yy += al * (ty - yy)
+        yz += al * (tz - yz)
+        self._yr = (yx, yy, yz)
+        d = wix * yx + wiy * yy + wiz * yz
+        Yx = (w2 * yx - wix * d) * rden
+        Yy = (w2 * yy - wiy * d) * rden
+        Yz = (w2 * yz - wiz * d) * rden
+        th2 = Yx * Yx + Yy * Yy + Yz * Yz
+        if th2 > 1e-18:
+            # Q_h * Q^-1 = exp(Y) * q_e
+            th = math.sqrt(th2)
+            cw = math.cos(0.5 * th)
+            sk = math.sin(0.5 * th) / th
+            bx_, by_, bz_ = sk * Yx, sk * Yy, sk * Yz
+            hw = cw * ew - bx_ * ea - by_ * eb - bz_ * ec
+            ha = cw * ea + bx_ * ew + by_ * ec - bz_ * eb
+            hb = cw * eb - bx_ * ec + by_ * ew + bz_ * ea
+            hc = cw * ec + bx_ * eb - by_ * ea + bz_ * ew
+            if hw < 0.0:
+                hw, ha, hb, hc = -hw, -ha, -hb, -hc
+            n = math.sqrt(ha * ha + hb * hb + hc * hc)
+            k = 2.0 / hw if n < 1e-9 else 2.0 * math.atan2(n, hw) / n
+            rx, ry, rz = k * ha, k * hb, k * hc
+        ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty
+        d = wix * ux + wiy * uy + wiz * uz
+        Kr, Dr = self._Kr, self._Dr
+        Tx = Kr * rx + Dr * (wix + (w2 * ux - wix * d) * rden - wx)
+        Ty_ = Kr * ry + Dr * (wiy + (w2 * uy - wiy * d) * rden - wy)
+        Tz = Kr * rz + Dr * (wiz + (w2 * uz - wiz * d) * rden - wz)
+        self._last = (S, ox, oy, oz, Yx, Yy, Yz)
+        return (Fx, Fy, Fz, Tx, Ty_, Tz)
+
+    # ----------------------------------------------------------------- while off
+
+    def _at_rest(self, vx: float, vy: float, vz: float, wx: float, wy: float, wz: float) -> bool:
+        P = self.params
+        return (
+            vx * vx + vy * vy + vz * vz < P.rest_speed_m_per_s**2
+            and wx * wx + wy * wy + wz * wz < P.rest_rate_rad_per_s**2
+        )
+
+    def _arrived(self, px: float, py: float, pz: float, qw: float, qx: float, qy: float, qz: float) -> int:
+        """Number of segments the robot has completed as seen now (0, 1 or 2)."""
+        tol2 = self.params.arrival_tol_m**2
+        for steps in (1, 2):
+            j = (self._segment + steps - 1) % self._n_seg
+            ex, ey, ez = self._ends_p[j]
+            ew, ea, eb, ec = self._ends_q[j]
+            if (px - ex) ** 2 + (py - ey) ** 2 + (pz - ez) ** 2 < tol2 and abs(
+                qw * ew + qx * ea + qy * eb + qz * ec
+            ) > self._cos_arr:
+                return steps
+        return 0
+
+    def _advance_seen(self, t: float, steps: int) -> None:
+        for _ in range(steps):
+            self.events.append((t, "robot_segment_end", self._cycle, self._segment))
+            self._next_segment()
+
+    def _enter_off(self, t: float, px: float, py: float, pz: float, qw: float, qx: float, qy: float,
+                   qz: float, vx: float, vy: float, vz: float, wx: float, wy: float, wz: float) -> None:  # fmt: skip
+        self._last = None
+        self._auto_since = None
+        self._moved = False
+        self._yp = (0.0, 0.0, 0.0)
+        self._yr = (0.0, 0.0, 0.0)
+        # The robot may be resting at the end of the person's current segment already.
+        if self._at_rest(vx, vy, vz, wx, wy, wz):
+            tol2 = self.params.arrival_tol_m**2
+            ex, ey, ez = self._ends_p[self._segment]
+            ew, ea, eb, ec = self._ends_q[self._segment]
+            if (px - ex) ** 2 + (py - ey) ** 2 + (pz - ez) ** 2 < tol2 and abs(
+                qw * ew + qx * ea + qy * eb + qz * ec
+            ) > self._cos_arr:
+                self._advance_seen(t, 1)
+
+    def _observe(self, t: float, px: float, py: float, pz: float, qw: float, qx: float, qy: float,
+                 qz: float, vx: float, vy: float, vz: float, wx: float, wy: float, wz: float,
+                 autonomous: bool) -> None:  # fmt: skip
+        P = self.params
+        if not self._moved:
+            if (
+                vx * vx + vy * vy + vz * vz > P.move_speed_m_per_s**2
+                or wx * wx + wy * wy + wz * wz > P.move_rate_rad_per_s**2
+            ):
+                self._moved = True
+                self._t_moved = t
+        elif self._at_rest(vx, vy, vz, wx, wy, wz):
+            steps = self._arrived(px, py, pz, qw, qx, qy, qz)
+            if steps:
+                self._advance_seen(t, steps)
+                self._moved = False
+        mod = self.modification
+        if (
+            self._mod_pending
+            and self._moved
+            and mod is not None
+            and self._segment == mod.segment
+            and self._cycle >= mod.from_cycle
+            and t - self._t_moved >= mod.grab_after_s
+        ):
+            self._grab(t, px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz, autonomous)
+
+    def _grab(self, t: float, px: float, py: float, pz: float, qw: float, qx: float, qy: float,
+              qz: float, vx: float, vy: float, vz: float, wx: float, wy: float, wz: float,
+              autonomous: bool) -> None:  # fmt: skip
+        self._mod_pending = False
+        self.events.append((t, "grab", self._cycle, self._segment))
+        self._yp = (0.0, 0.0, 0.0)
+        self._yr = (0.0, 0.0, 0.0)
+        self._auto_since = None
+        plan = self.plan(self._cycle, self._segment)
+        assert plan.insert_at is not None
+        target = plan.positions[plan.insert_at]
+        d = np.array([target[0] - px, target[1] - py, target[2] - pz])
+        nd = float(np.linalg.norm(d))
+        if autonomous and nd > 1e-3:
+            self._mode = PUSHING
+            self._push_t0 = t
+            self.push_start_time = t
+            self._push_dir = tuple((d / nd).tolist())  # type: ignore[assignment]
+        else:
+            self._mode = GUIDING
+            self._start_modified_rest(t, (px, py, pz), (qw, qx, qy, qz), (vx, vy, vz, wx, wy, wz))
+

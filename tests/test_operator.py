@@ -1,0 +1,624 @@
+"""Tests of the simulated operator (progauto.operator) and its minimum-jerk trajectories
+(progauto.trajectory). Pure numpy: no compiled core, no MuJoCo."""
+
+from __future__ import annotations
+
+import math
+from typing import Callable, List, Optional, Tuple
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from progauto.operator import (
+    OFF,
+    PUSHING,
+    Modification,
+    Operator,
+    OperatorParamError,
+    OperatorParams,
+    Segment,
+    Task,
+)
+from progauto.trajectory import (
+    MinJerkPath,
+    min_jerk_fractions,
+    min_jerk_profile,
+    quat_angle,
+    quat_conj,
+    quat_mul,
+    quat_to_rotvec,
+    rotvec_to_quat,
+)
+
+# ----------------------------------------------------------------------------- helpers
+
+
+def same_orientation(a: np.ndarray, b: np.ndarray, tol: float = 1e-9) -> bool:
+    return bool(np.all(quat_angle(a, b) < tol))
+
+
+def fd_omega(path: MinJerkPath, t: np.ndarray, h: float = 1e-6) -> np.ndarray:
+    _, q1 = path.pose(t + h)
+    _, q0 = path.pose(t - h)
+    return quat_to_rotvec(quat_mul(q1, quat_conj(q0))) / (2 * h)
+
+
+@st.composite
+def via_sets(draw: st.DrawFn) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n = draw(st.integers(min_value=2, max_value=6))
+    durs = draw(st.lists(st.floats(0.2, 2.0), min_size=n - 1, max_size=n - 1))
+    times = np.concatenate([[0.0], np.cumsum(durs)]) + draw(st.floats(-5.0, 5.0))
+    seed = draw(st.integers(0, 2**31 - 1))
+    rng = np.random.default_rng(seed)
+    pos = rng.normal(scale=0.3, size=(n, 3))
+    q0 = rotvec_to_quat(rng.normal(size=3))
+    rel = rng.normal(size=(n, 3))
+    rel *= (rng.uniform(0.0, 1.5, size=n) / np.maximum(np.linalg.norm(rel, axis=1), 1e-9))[:, None]
+    rel[0] = 0.0
+    quat = quat_mul(rotvec_to_quat(rel), q0)
+    quat *= rng.choice([-1.0, 1.0], size=(n, 1))  # signs need not be consistent
+    return times, pos, quat
+
+
+# ----------------------------------------------------------------- min-jerk trajectory
+
+
+def test_min_jerk_profile_rest_to_rest() -> None:
+    x, xd, xdd = min_jerk_profile(np.array([0.0, 0.5, 1.0]))
+    np.testing.assert_allclose(x, [0.0, 0.5, 1.0], atol=1e-15)
+    np.testing.assert_allclose(xd[[0, 2]], 0.0, atol=1e-15)
+    np.testing.assert_allclose(xdd[[0, 2]], 0.0, atol=1e-15)
+    assert xd[1] == pytest.approx(1.875)  # peak speed of the 10-15-6 profile
+
+
+@pytest.mark.parametrize("stop_at_via", [False, True])
+@settings(max_examples=40, deadline=None)
+@given(vs=via_sets())
+def test_path_hits_vias_rests_at_ends_and_derivatives_match_fd(
+    stop_at_via: bool, vs: Tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> None:
+    times, pos, quat = vs
+    path = MinJerkPath(times, pos, quat, stop_at_via=stop_at_via)
+    p, q, tw, acc = path.evaluate(times)
+    np.testing.assert_allclose(p, pos, atol=1e-9)
+    assert same_orientation(q, quat, 1e-8)
+    # at rest at both ends (velocity and acceleration), and before/after
+    for k in (0, -1):
+        np.testing.assert_allclose(tw[k], 0.0, atol=1e-9)
+        np.testing.assert_allclose(acc[k], 0.0, atol=1e-8)
+    out = path.evaluate(np.array([times[0] - 1.0, times[-1] + 1.0]))
+    np.testing.assert_allclose(out[0], pos[[0, -1]], atol=1e-9)
+    np.testing.assert_allclose(out[2], 0.0, atol=0)
+    if stop_at_via:
+        np.testing.assert_allclose(tw, 0.0, atol=1e-9)
+    # unit norm everywhere
+    ts = np.linspace(times[0], times[-1], 397)[1:-1]
+    # (finite differences straddling a via time see the jump of the jerk in stop_at_via)
+    ts = ts[np.min(np.abs(ts[:, None] - times[None, :]), axis=1) > 1e-4]
+    p, q, tw, acc = path.evaluate(ts)
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    # velocity, angular velocity (world frame), acceleration versus finite differences
+    h = 1e-6
+    vfd = (path.pose(ts + h)[0] - path.pose(ts - h)[0]) / (2 * h)
+    scale_v = 1.0 + np.abs(tw).max()
+    np.testing.assert_allclose(tw[:, :3], vfd, atol=2e-6 * scale_v)
+    np.testing.assert_allclose(tw[:, 3:], fd_omega(path, ts, h), atol=2e-6 * scale_v)
+    afd = (path.velocity(ts + h) - path.velocity(ts - h)) / (2 * h)
+    np.testing.assert_allclose(acc, afd, atol=2e-5 * (1.0 + np.abs(acc).max()))
+    # the per-step sampler agrees with the vectorised evaluation
+    smp = np.array([path.sample(float(x)) for x in ts[::7]])
+    np.testing.assert_allclose(smp[:, :3], p[::7], atol=1e-12)
+    np.testing.assert_allclose(smp[:, 3:7], q[::7], atol=1e-12)
+    np.testing.assert_allclose(smp[:, 7:], tw[::7], atol=1e-9 * scale_v)
+
+
+def test_spline_does_not_stop_at_via_points_and_is_smooth_across_them() -> None:
+    times = np.array([0.0, 1.0, 2.2, 3.0])
+    pos = np.array([[0, 0, 0], [0.3, 0.1, 0], [0.5, 0.4, 0.1], [0.4, 0.6, 0.0]], float)
+    quat = rotvec_to_quat([[0, 0, 0], [0, 0, 0.4], [0.2, 0, 0.6], [0, 0.1, 0.9]])
+    path = MinJerkPath(times, pos, quat)
+    _, _, tw, _ = path.evaluate(times[1:-1])
+    assert np.all(np.linalg.norm(tw[:, :3], axis=1) > 0.05)  # passes through, does not stop
+    assert np.all(np.linalg.norm(tw[:, 3:], axis=1) > 0.05)
+    eps = 1e-7
+    for tk in times[1:-1]:
+        l = path.evaluate(np.array([tk - eps]))
+        r = path.evaluate(np.array([tk + eps]))
+        np.testing.assert_allclose(l[2], r[2], atol=1e-5)  # velocity continuous
+        np.testing.assert_allclose(l[3], r[3], atol=1e-5)  # acceleration continuous
+
+
+def test_collinear_vias_reproduce_a_single_min_jerk_segment() -> None:
+    a, b = np.array([0.1, -0.2, 0.3]), np.array([0.6, 0.2, 0.1])
+    u = np.array([0.0, 0.15, 0.5, 0.8, 1.0])
+    pos = a + np.outer(u, b - a)
+    T = 2.5
+    times = min_jerk_fractions(pos) * T
+    path = MinJerkPath(times, pos)
+    ts = np.linspace(0, T, 101)
+    x, xd, _ = min_jerk_profile(ts / T)
+    np.testing.assert_allclose(path.pose(ts)[0], a + np.outer(x, b - a), atol=1e-9)
+    np.testing.assert_allclose(path.velocity(ts)[:, :3], np.outer(xd / T, b - a), atol=1e-8)
+
+
+def test_single_axis_rotation_stays_on_the_geodesic() -> None:
+    axis = np.array([0.2, -0.5, 0.8]) / np.linalg.norm([0.2, -0.5, 0.8])
+    q0 = rotvec_to_quat([0.3, 0.1, -0.2])
+    angles = np.array([0.0, 0.4, 1.1, 1.6])
+    quat = quat_mul(rotvec_to_quat(np.outer(angles, axis)), q0)
+    path = MinJerkPath([0.0, 0.8, 1.9, 2.5], np.zeros((4, 3)), quat)
+    ts = np.linspace(0.01, 2.49, 200)
+    _, q, tw, _ = path.evaluate(ts)
+    rel = quat_to_rotvec(quat_mul(q, quat_conj(q0)))
+    np.testing.assert_allclose(np.cross(rel, axis), 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.cross(tw[:, 3:], axis), 0.0, atol=1e-12)
+
+
+def test_start_velocity_is_respected_and_bad_inputs_raise() -> None:
+    path = MinJerkPath([0.0, 1.0, 2.0], [[0, 0, 0], [0.2, 0, 0], [0.3, 0.1, 0]], v0=[0.2, 0.0, 0.1], omega0=[0, 0, 0.3])
+    np.testing.assert_allclose(path.velocity(0.0), [0.2, 0.0, 0.1, 0, 0, 0.3], atol=1e-12)
+    np.testing.assert_allclose(path.velocity(2.0), 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="times"):
+        MinJerkPath([0.0, 0.0], np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="positions"):
+        MinJerkPath([0.0, 1.0], np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="unit norm"):
+        MinJerkPath([0.0, 1.0], np.zeros((2, 3)), [[1, 0, 0, 0], [2, 0, 0, 0]])
+    with pytest.raises(ValueError, match="via 1"):
+        MinJerkPath([0.0, 1.0], np.zeros((2, 3)), rotvec_to_quat([[0, 0, 0], [0, 0, 3.0]]))
+    MinJerkPath([0.0, 1.0], np.zeros((2, 3)), rotvec_to_quat([[0, 0, 0], [0, 0, 3.0]]), stop_at_via=True)
+
+
+# --------------------------------------------------------------------- the operator
+
+A = np.array([0.5, -0.2, 0.3])
+UP = np.array([0.5, 0.0, 0.45])
+B = np.array([0.5, 0.2, 0.3])
+QA = np.array([1.0, 0.0, 0.0, 0.0])
+QB = rotvec_to_quat([0.0, 0.0, 0.5])
+QUP = rotvec_to_quat([0.0, 0.0, 0.25])
+
+
+def pick_and_place(duration: float = 3.0) -> Task:
+    return Task(
+        [
+            Segment(via=[(A, QA), (UP, QUP), (B, QB)], duration_s=duration),
+            Segment(via=[(B, QB), (UP, QUP), (A, QA)], duration_s=duration),
+        ]
+    )
+
+
+QUIET = dict(via_noise_m=0.0, via_noise_rad=0.0, end_noise_m=0.0, end_noise_rad=0.0, timing_std=0.0)
+
+
+class PointMass:
+    """A free rigid body (3 kg, 0.02 kg m^2 isotropic), no controller; semi-implicit Euler."""
+
+    def __init__(self, p: np.ndarray, q: np.ndarray, mass: float = 3.0, inertia: float = 0.02) -> None:
+        self.p = p.astype(float).copy()
+        self.q = q.astype(float).copy()
+        self.v = np.zeros(6)
+        self.m, self.I = mass, inertia
+
+    def advance(self, w: np.ndarray, dt: float) -> None:
+        self.v[:3] += w[:3] / self.m * dt
+        self.v[3:] += w[3:] / self.I * dt
+        self.p += self.v[:3] * dt
+        self.q = quat_mul(rotvec_to_quat(self.v[3:] * dt), self.q)
+        self.q /= np.linalg.norm(self.q)
+
+
+def simulate(
+    op: Operator,
+    T: float,
+    robot: Optional[PointMass] = None,
+    autonomous: Callable[[float], bool] = lambda t: False,
+    dt: float = 1e-3,
+) -> Tuple[np.ndarray, np.ndarray, List[float], PointMass]:
+    robot = robot or PointMass(A, QA)
+    ts, ws, cues = [], [], []
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        w, cue = op.step(t, robot.p, robot.q, robot.v, autonomous=autonomous(t))
+        if cue:
+            cues.append(t)
+        robot.advance(w, dt)
+        ts.append(t)
+        ws.append(w.copy())
+    return np.array(ts), np.array(ws), cues, robot
+
+
+def test_rigid_robot_on_the_intended_trajectory_feels_no_force() -> None:
+    op = Operator(pick_and_place(), OperatorParams(), seed=3)
+    dt = 1e-3
+    p, q, v = A.copy(), QA.copy(), np.zeros(6)
+    fmax = tmax = 0.0
+    cues = 0
+    for k in range(int(9.0 / dt)):
+        t = k * dt
+        if op.path is not None:  # the robot is exactly where the person intends it
+            s = op.path.sample(t)
+            p, q, v = np.array(s[:3]), np.array(s[3:7]), np.array(s[7:])
+        w, cue = op.step(t, p, q, v)
+        cues += cue
+        fmax = max(fmax, float(np.linalg.norm(w[:3])))
+        tmax = max(tmax, float(np.linalg.norm(w[3:])))
+    assert cues >= 2  # segment transitions were crossed
+    assert fmax < 1e-9 and tmax < 1e-9
+
+
+def test_wrench_is_the_hand_impedance() -> None:
+    prm = OperatorParams(start_delay_s=10.0)  # holds the start pose, intended speed 0
+    op = Operator(pick_and_place(), prm, seed=0)
+    dp = np.array([0.01, -0.02, 0.005])
+    dq = rotvec_to_quat([0.0, 0.05, 0.0])
+    v = np.array([0.1, 0.0, 0.0, 0.0, 0.0, 0.2])
+    op.step(0.0, A, QA, np.zeros(6))  # the person's trajectory starts at the robot's pose
+    w, _ = op.step(0.0, A + dp, quat_mul(dq, QA), v)
+    np.testing.assert_allclose(w[:3], -200.0 * dp - 25.0 * v[:3], atol=1e-12)
+    np.testing.assert_allclose(w[3:], -3.0 * np.array([0.0, 0.05, 0.0]) - 0.2 * v[3:], atol=1e-12)
+    # -Q is the same orientation: same wrench
+    w2, _ = op.step(0.0, A + dp, -quat_mul(dq, QA), v)
+    np.testing.assert_allclose(w2, w, atol=1e-12)
+
+
+def test_yields_across_the_path_but_not_along_it() -> None:
+    """A robot held off the intended point while the person moves: the force across the
+    path fades with the yield time, the force along the path stays."""
+    # (a tiny v_ref: full perpendicular projection at any speed, for the analytic check)
+    prm = OperatorParams(start_delay_s=0.0, yield_speed_ref_m_per_s=1e-6, **QUIET)
+    straight = Task(
+        [
+            Segment(via=[(A, QA), (B, QA)], duration_s=3.0),
+            Segment(via=[(B, QA), (A, QA)], duration_s=3.0),
+        ]
+    )
+    along = (B - A) / np.linalg.norm(B - A)
+    across = np.array([0.0, 0.0, 1.0])
+    for direction, expect_yield in ((across, True), (along, False)):
+        op = Operator(straight, prm, seed=0)
+        op.step(0.0, A, QA, np.zeros(6))
+        assert op.path is not None
+        f_at = {}
+        dt = 1e-3
+        for k in range(1, 1601):
+            t = k * dt
+            s = op.path.sample(t)
+            p = np.array(s[:3]) + (0.01 * direction if t >= 1.0 else 0.0)
+            w, _ = op.step(t, p, np.array(s[3:7]), np.array(s[7:]))
+            f_at[k] = float(np.dot(w[:3], direction))
+        if expect_yield:
+            # y relaxes to the deviation e with T_y, and the hand moves with it (the damper
+            # follows the hand): F = -(K_h - D_h / T_y) e exp(-(t - 1) / T_y)
+            for k in (1000, 1200, 1400, 1600):
+                expect = -(200.0 - 25.0 / 0.2) * 0.01 * math.exp(-(k - 1000) * 1e-3 / 0.2)
+                assert f_at[k] == pytest.approx(expect, abs=0.02)
+            assert abs(f_at[1600]) < 0.05
+        else:
+            for k in (1000, 1200, 1600):
+                assert f_at[k] == pytest.approx(-2.0, abs=1e-6)  # K_h * 1 cm, for good
+
+
+def test_rotation_yields_across_the_rotation_axis_but_not_along_it() -> None:
+    prm = OperatorParams(start_delay_s=0.0, yield_rate_ref_rad_per_s=1e-6, **QUIET)
+    q1 = rotvec_to_quat([0.0, 0.0, 1.0])
+    turn = Task([Segment(via=[(A, QA), (A, q1)], duration_s=3.0), Segment(via=[(A, q1), (A, QA)], duration_s=3.0)])
+    for axis, expect_yield in ((np.array([1.0, 0, 0]), True), (np.array([0, 0, 1.0]), False)):
+        op = Operator(turn, prm, seed=0)
+        op.step(0.0, A, QA, np.zeros(6))
+        assert op.path is not None
+        tau_at = {}
+        for k in range(1, 1601):
+            t = k * 1e-3
+            s = op.path.sample(t)
+            q = np.array(s[3:7])
+            if t >= 1.0:
+                q = quat_mul(rotvec_to_quat(0.05 * axis), q)
+            w, _ = op.step(t, np.array(s[:3]), q, np.array(s[7:]))
+            tau_at[k] = float(np.dot(w[3:], axis))
+        if expect_yield:
+            for k in (1000, 1300, 1600):
+                expect = -(3.0 - 0.2 / 0.2) * 0.05 * math.exp(-(k - 1000) * 1e-3 / 0.2)
+                assert tau_at[k] == pytest.approx(expect, abs=0.005)
+        else:
+            for k in (1000, 1300, 1600):
+                assert tau_at[k] == pytest.approx(-0.15, abs=1e-6)
+
+
+def test_no_yield_while_the_intended_motion_is_at_rest() -> None:
+    """Held away from the start during the start delay, or from the goal during the dwell,
+    the person keeps pulling toward it (no yield at zero intended speed)."""
+    prm = OperatorParams(start_delay_s=2.0, **QUIET)
+    op = Operator(pick_and_place(), prm, seed=0)
+    op.step(0.0, A, QA, np.zeros(6))
+    off = np.array([0.0, 0.0, 0.01])
+    tilt = quat_mul(rotvec_to_quat([0.03, 0.0, 0.0]), QA)
+    for k in range(1, 1500):
+        w, _ = op.step(k * 1e-3, A + off, tilt, np.zeros(6))
+    np.testing.assert_allclose(w[:3], -200.0 * off, atol=1e-9)
+    np.testing.assert_allclose(w[3:], [-3.0 * 0.03, 0.0, 0.0], atol=1e-9)
+
+
+def test_point_mass_robot_is_led_to_the_segment_ends_and_cued_once_per_segment() -> None:
+    op = Operator(pick_and_place(), OperatorParams(), seed=5)
+    ts, ws, cues, robot = simulate(op, 14.0)
+    cue_events = [e for e in op.events if e[1] == "cue"]
+    assert [e[0] for e in cue_events] == cues
+    assert [(c, s) for _, _, c, s in cue_events] == [(0, 0), (0, 1), (1, 0), (1, 1)][: len(cues)]
+    assert len(cues) >= 3
+    # each cue comes after the segment's planned motion and dwell
+    # re-run and check the robot's position at each cue against the plan's end point
+    op2 = Operator(pick_and_place(), OperatorParams(), seed=5)
+    robot2 = PointMass(A, QA)
+    k_cue = 0
+    dt = 1e-3
+    for k in range(int(14.0 / dt)):
+        t = k * dt
+        seg = (op2.cycle, op2.segment)
+        w, cue = op2.step(t, robot2.p, robot2.q, robot2.v)
+        if cue:
+            plan = op2.plan(*seg)
+            assert np.linalg.norm(robot2.p - plan.positions[-1]) < 0.01
+            assert quat_angle(robot2.q, plan.quaternions[-1]) < 0.02
+            assert t == pytest.approx(cues[k_cue])
+            k_cue += 1
+        robot2.advance(w, dt)
+    assert k_cue == len(cues)
+    # the person leads: the force stays moderate (a relaxed arm)
+    assert np.abs(ws[:, :3]).max() < 10.0
+
+
+def test_no_cue_while_autonomous_and_cues_resume_after() -> None:
+    prm = OperatorParams(let_go_after_s=10.0, **QUIET)  # never lets go in this test
+    op = Operator(pick_and_place(), prm, seed=0)
+    first = op.plan(0, 0)
+    t_end0 = prm.start_delay_s + first.duration_s + first.dwell_s
+    window = (t_end0 - 0.5, t_end0 + 0.5)
+    ts, ws, cues, _ = simulate(op, 12.0, autonomous=lambda t: window[0] <= t < window[1])
+    assert all(not (window[0] <= c < window[1]) for c in cues)
+    kinds = [(e[1], e[2], e[3]) for e in op.events if e[1] in ("cue", "segment_end")]
+    assert kinds[0] == ("segment_end", 0, 0)
+    assert ("cue", 0, 1) in kinds and ("cue", 1, 0) in kinds
+    assert op.holding
+
+
+def test_lets_go_after_the_robot_moves_by_itself_and_stays_off() -> None:
+    prm = OperatorParams()
+    op = Operator(pick_and_place(), prm, seed=1)
+    t_auto, t_back = 2.0, 6.0
+    ts, ws, cues, _ = simulate(op, 10.0, autonomous=lambda t: t_auto <= t < t_back)
+    t_off = t_auto + prm.let_go_after_s + prm.release_time_s
+    fnorm = np.linalg.norm(ws, axis=1)
+    assert fnorm[ts < t_auto].max() > 0.1  # was guiding
+    assert np.all(fnorm[ts >= t_off + 1e-3] == 0.0)
+    released = [e for e in op.events if e[1] == "release"]
+    let_go = [e for e in op.events if e[1] == "let_go"]
+    assert released[0][0] == pytest.approx(t_auto + prm.let_go_after_s, abs=1.5e-3)
+    assert let_go[0][0] == pytest.approx(t_off, abs=1.5e-3)
+    assert not op.holding and op.mode == OFF
+    assert all(c < t_auto for c in cues)
+    # the release is a ramp, not a jump
+    k_rel = int(np.searchsorted(ts, released[0][0]))
+    k_mid = int(np.searchsorted(ts, released[0][0] + 0.5 * prm.release_time_s))
+    assert 0.3 < fnorm[k_mid] / max(fnorm[k_rel], 1e-12) < 0.7
+
+
+def test_a_flickering_autonomy_flag_does_not_make_the_person_let_go() -> None:
+    prm = OperatorParams(let_go_after_s=0.5)
+    op = Operator(pick_and_place(), prm, seed=1)
+    # 0.4 s on, 0.1 s off, repeatedly
+    simulate(op, 6.0, autonomous=lambda t: (t % 0.5) < 0.4)
+    assert op.holding and not any(e[1] == "release" for e in op.events)
+
+
+def test_repetitions_vary_with_the_seed_and_are_reproducible() -> None:
+    task = pick_and_place()
+    a1, a2, b = Operator(task, seed=7), Operator(task, seed=7), Operator(task, seed=8)
+    pa, pa2, pb = a1.plan(2, 1), a2.plan(2, 1), b.plan(2, 1)
+    np.testing.assert_array_equal(pa.positions, pa2.positions)
+    np.testing.assert_array_equal(pa.quaternions, pa2.quaternions)
+    assert (pa.duration_s, pa.dwell_s) == (pa2.duration_s, pa2.dwell_s)
+    assert np.abs(pa.positions - pb.positions).max() > 1e-4
+    assert pa.duration_s != pb.duration_s and pa.dwell_s != pb.dwell_s
+    # cycles differ from each other; nominal start untouched; noise of the nominal size
+    assert np.abs(a1.plan(0, 1).positions - a1.plan(1, 1).positions).max() > 1e-4
+    np.testing.assert_array_equal(pa.positions[0], task.segments[1].positions[0])
+    mids = np.array([Operator(task, seed=s).plan(1, 0).positions[1] - UP for s in range(300)])
+    assert np.std(mids) == pytest.approx(0.01, rel=0.15)
+    durs = np.array([Operator(task, seed=s).plan(1, 0).duration_s for s in range(300)])
+    assert np.std(np.log(durs / 3.0)) == pytest.approx(0.05, rel=0.15)
+    dwells = np.array([Operator(task, seed=s).plan(1, 0).dwell_s for s in range(300)])
+    assert dwells.min() >= 0.3 and dwells.max() <= 0.6
+    # the same seed gives the same run, step for step
+    w1 = simulate(Operator(task, seed=4), 5.0)[1]
+    w2 = simulate(Operator(task, seed=4), 5.0)[1]
+    w3 = simulate(Operator(task, seed=5), 5.0)[1]
+    np.testing.assert_array_equal(w1, w2)
+    assert np.abs(w1 - w3).max() > 1e-3
+
+
+class Playback:
+    """An autonomous robot replaying the nominal task (stiff: ignores the person) with a
+    rest of `rest_s` between segments; switched to a free point mass on demand."""
+
+    def __init__(self, task: Task, t_start: float, rest_s: float = 0.5) -> None:
+        self.paths = []
+        t = t_start
+        for _ in range(4):
+            for seg in task.segments:
+                fr = min_jerk_fractions(seg.positions, seg.quaternions)
+                path = MinJerkPath(t + fr * seg.duration_s, seg.positions, seg.quaternions)
+                self.paths.append(path)
+                t = path.t1 + rest_s
+        self.free: Optional[PointMass] = None
+        s = self.paths[0].sample(0.0)
+        self.p, self.q, self.v = np.array(s[:3]), np.array(s[3:7]), np.zeros(6)
+
+    def at(self, t: float) -> None:
+        if self.free is not None:
+            self.p, self.q, self.v = self.free.p, self.free.q, self.free.v
+            return
+        path = self.paths[-1]
+        for candidate in self.paths:
+            if t <= candidate.t1 + 0.4:
+                path = candidate
+                break
+        s = path.sample(t)
+        self.p, self.q, self.v = np.array(s[:3]), np.array(s[3:7]), np.array(s[7:])
+
+
+def test_modification_push_rises_to_10N_within_0p2s_then_guides_the_new_path() -> None:
+    task = pick_and_place()
+    new_via = (np.array([0.5, 0.0, 0.6]), QUP)
+    mod = Modification(segment=0, from_cycle=1, via_point=new_via, grab_after_s=0.5)
+    prm = OperatorParams(**QUIET)
+    op = Operator(task, prm, seed=2, modification=mod)
+    robot = Playback(task, t_start=1.0)
+    dt = 1e-3
+    autonomous = True
+    pushes: List[Tuple[float, np.ndarray]] = []
+    cues: List[float] = []
+    track: List[np.ndarray] = []
+    t_yield = None
+    for k in range(int(24.0 / dt)):
+        t = k * dt
+        robot.at(t)
+        w, cue = op.step(t, robot.p, robot.q, robot.v, autonomous=autonomous)
+        if cue:
+            cues.append(t)
+        if op.mode == PUSHING:
+            pushes.append((t, w.copy()))
+            # the robot gives way once the push exceeds 8 N (kappa fell): becomes compliant
+            if np.linalg.norm(w[:3]) > 8.0 and t_yield is None:
+                t_yield = t
+                robot.free = PointMass(robot.p, robot.q)
+                robot.free.v = robot.v.copy()
+                autonomous = False
+        if robot.free is not None:
+            robot.free.advance(w, dt)
+            track.append(robot.free.p.copy())
+    # let go at the start, watched the robot, grabbed in segment 0 of cycle 1
+    kinds = [e[1] for e in op.events]
+    assert kinds.index("let_go") < kinds.index("grab")
+    grab = next(e for e in op.events if e[1] == "grab")
+    assert (grab[2], grab[3]) == (1, 0)
+    t_seg = robot.paths[2].t0  # cycle 1, segment 0 starts moving
+    assert t_seg + 0.5 <= grab[0] < t_seg + 1.0
+    assert op.push_start_time == grab[0]
+    # push: smooth rise, about 10 N at 0.2 s, toward the new via point, no torque
+    t0 = pushes[0][0]
+    assert t_yield is not None
+    f = {round((t - t0) / dt): w for t, w in pushes}
+    assert np.linalg.norm(f[0][:3]) < 0.1
+    assert 4.0 < np.linalg.norm(f[100][:3]) < 6.0
+    mags = [np.linalg.norm(f[i][:3]) for i in sorted(f)]
+    assert all(b >= a - 1e-12 for a, b in zip(mags, mags[1:]))
+    assert t_yield - t0 < 0.2
+    # without the yield the force would reach 10 N at 0.2 s: check the profile directly
+    op_b = Operator(task, prm, seed=2, modification=mod)
+    robot_b = Playback(task, t_start=1.0)
+    peak = {}
+    for k in range(int(24.0 / dt)):
+        t = k * dt
+        robot_b.at(t)
+        w, _ = op_b.step(t, robot_b.p, robot_b.q, robot_b.v, autonomous=True)
+        if op_b.mode == PUSHING:
+            peak[round((t - op_b.push_start_time) / dt)] = w.copy()
+    assert np.linalg.norm(peak[200][:3]) == pytest.approx(10.0, abs=1e-9)
+    assert np.linalg.norm(peak[300][:3]) == pytest.approx(10.0, abs=1e-9)
+    np.testing.assert_allclose(peak[200][3:], 0.0)
+    d = new_via[0] - robot_b.paths[2].pose(op_b.push_start_time)[0]
+    assert np.dot(peak[200][:3], d / np.linalg.norm(d)) == pytest.approx(10.0, rel=0.02)
+    assert any(e[1] == "give_up" for e in op_b.events)  # the stiff robot never gave way
+    # after the robot gave way: guided through the new via point, cue at the segment end
+    track_a = np.array(track)
+    assert np.linalg.norm(track_a - new_via[0], axis=1).min() < 0.03
+    later_cues = [c for c in cues if c > t_yield]
+    assert later_cues, "no cue after the modified segment"
+    cue_ev = next(e for e in op.events if e[1] == "cue" and e[0] > t_yield)
+    assert (cue_ev[2], cue_ev[3]) == (1, 0)
+    assert op.holding  # guiding again (the robot is not autonomous)
+
+
+def test_modification_while_still_teaching_is_simply_guided() -> None:
+    task = pick_and_place()
+    new_via = (np.array([0.5, 0.0, 0.6]), QUP)
+    op = Operator(task, OperatorParams(**QUIET), seed=0, modification=Modification(0, 1, new_via))
+    assert not op.plan(0, 0).modified and op.plan(1, 0).modified and op.plan(3, 0).modified
+    assert not op.plan(1, 1).modified
+    np.testing.assert_allclose(op.plan(1, 0).positions[1], new_via[0])
+    ts, ws, cues, robot = simulate(op, 12.0)
+    assert op.push_start_time is None
+    assert op.cycle >= 1
+
+
+def test_step_writes_into_out_and_validates_its_inputs() -> None:
+    op = Operator(pick_and_place(), seed=0)
+    out = np.full(6, np.nan)
+    w, _ = op.step(0.0, A + 0.01, QA, np.zeros(6), out=out)
+    assert w is out and np.all(np.isfinite(out))
+    with pytest.raises(ValueError, match="unit quaternion"):
+        op.step(0.1, A, QA * 1.1, np.zeros(6))
+    with pytest.raises(ValueError, match="non-finite"):
+        op.step(0.1, np.array([np.nan, 0, 0]), QA, np.zeros(6))
+    with pytest.raises(ValueError, match="v \\(6,\\)"):
+        op.step(0.1, A, QA, np.zeros(5))
+    op.step(0.2, A, QA, np.zeros(6))
+    with pytest.raises(ValueError, match="earlier"):
+        op.step(0.1, A, QA, np.zeros(6))
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("hand_stiffness_N_per_m", 0.0),
+        ("hand_stiffness_N_per_m", -5.0),
+        ("hand_damping_Ns_per_m", float("nan")),
+        ("hand_rot_stiffness_Nm_per_rad", float("inf")),
+        ("yield_time_s", 0.0),
+        ("yield_gain", 1.5),
+        ("via_noise_m", -0.01),
+        ("timing_std", "0.1"),
+        ("dwell_max_s", 0.1),  # below dwell_min_s = 0.3
+        ("move_speed_m_per_s", 0.001),  # below rest_speed_m_per_s
+        ("push_force_N", True),
+        ("push_timeout_s", 0.1),  # below push_rise_s
+        ("arrival_tol_rad", 4.0),
+    ],
+)
+def test_invalid_params_raise_naming_the_field(field: str, value: object) -> None:
+    with pytest.raises(OperatorParamError, match=rf"OperatorParams\.{field} = .*out of range") as exc:
+        OperatorParams(**{field: value})  # type: ignore[arg-type]
+    assert isinstance(exc.value, ValueError)
+    assert repr(value) in str(exc.value)
+
+
+def test_params_accept_the_bounds_and_ints() -> None:
+    prm = OperatorParams(yield_gain=0, dwell_min_s=0.5, dwell_max_s=0.5, hand_stiffness_N_per_m=300)
+    assert prm.hand_stiffness_N_per_m == 300.0 and isinstance(prm.hand_stiffness_N_per_m, float)
+
+
+def test_invalid_task_segment_and_modification_raise() -> None:
+    with pytest.raises(OperatorParamError, match="Segment.via"):
+        Segment(via=[(A, QA)], duration_s=1.0)
+    with pytest.raises(OperatorParamError, match="Segment.duration_s"):
+        Segment(via=[(A, QA), (B, QA)], duration_s=0.0)
+    with pytest.raises(OperatorParamError, match=r"Segment.via\[1\]: quaternion must have unit norm"):
+        Segment(via=[(A, QA), (B, 2 * QA)], duration_s=1.0)
+    with pytest.raises(OperatorParamError, match="via_fractions"):
+        Segment(via=[(A, QA), (B, QA)], duration_s=1.0, via_fractions=[0.0, 0.5])
+    with pytest.raises(OperatorParamError, match="segment 0 ends"):
+        Task([Segment(via=[(A, QA), (B, QA)], duration_s=1.0), Segment(via=[(UP, QA), (A, QA)], duration_s=1.0)])
+    with pytest.raises(OperatorParamError, match="segment 1 ends"):
+        Task([Segment(via=[(A, QA), (B, QA)], duration_s=1.0), Segment(via=[(B, QA), (UP, QA)], duration_s=1.0)])
+    task = pick_and_place()
+    with pytest.raises(OperatorParamError, match="Modification.segment"):
+        Operator(task, modification=Modification(2, 1, (UP, QA)))
+    with pytest.raises(OperatorParamError, match="Modification.insert_at"):
+        Operator(task, modification=Modification(0, 1, (UP, QA), insert_at=3))
+    with pytest.raises(OperatorParamError, match="Modification.from_cycle"):
+        Operator(task, modification=Modification(0, -1, (UP, QA)))
+    with pytest.raises(OperatorParamError, match="seed"):
+        Operator(task, seed=-1)
