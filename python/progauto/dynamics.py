@@ -1,0 +1,229 @@
+"""Rigid-body dynamics of the arm from Pinocchio, for the 1 kHz controller loop.
+
+The Pinocchio model is built with ``pinocchio.buildModelFromMJCF`` from the same MJCF file
+as the MuJoCo plant. Pinocchio 4.1 reads the robot (the first body under ``<worldbody>``),
+its armature and its sites (as frames); it ignores free bodies after the robot and the
+equality constraints. Every joint that is not an arm joint (the gripper's fingers) is
+locked at its MuJoCo reference position (``qpos0``, the open gripper) with
+``pinocchio.buildReducedModel``, which merges the gripper's mass into the last arm link. A
+grasped object is a load this model does not know, as on a real robot.
+
+On construction the model is checked against MuJoCo (total mass, ``M(q)``, ``g(q)`` and the
+tool position at the home configuration); a disagreement raises
+:class:`~progauto.robot.RobotModelError`, since it means Pinocchio parsed the file
+differently.
+
+Frames and conventions: Jacobians are ``LOCAL_WORLD_ALIGNED`` at the tool point (the
+``ee`` site): the twist is ``[p_dot; omega]`` (m/s; rad/s), both in world axes, the point
+velocity taken at the tool point. Quaternions are ``[w, x, y, z]`` (Pinocchio's ``[x, y, z,
+w]`` never leaves this module).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import mujoco
+import numpy as np
+import pinocchio as pin
+
+from .robot import RobotModelError, RobotSpec, load_robot
+
+__all__ = ["Dynamics", "DynamicsTerms"]
+
+#: Tolerance of the construction-time agreement check between Pinocchio and MuJoCo.
+_AGREEMENT_TOL = 1e-8
+
+
+class DynamicsTerms(NamedTuple):
+    """The arrays :meth:`Dynamics.compute` fills (n = number of arm joints).
+
+    The same arrays are overwritten by every call: copy them to keep values.
+
+    Attributes:
+        M: joint-space inertia matrix incl. armature (kg m^2), (n, n), symmetric.
+        C: Coriolis/centrifugal matrix (``computeCoriolisMatrix``), (n, n), such that the
+            Coriolis/centrifugal torque is ``C @ qd`` and ``M_dot - 2 C`` is skew symmetric.
+        g: gravity torque (Nm), (n,): the torque that holds the arm still.
+        J: tool-point Jacobian, (6, n), rows ``[linear; angular]``, world-aligned axes.
+        Jdot: its time derivative along ``qd``, (6, n), same frame and rows.
+        p: tool-point position in the world (m), (3,).
+        quat: tool orientation ``[w, x, y, z]``, (4,); the sign is chosen continuous with
+            the previous call's (``q`` and ``-q`` are the same orientation).
+    """
+
+    M: np.ndarray
+    C: np.ndarray
+    g: np.ndarray
+    J: np.ndarray
+    Jdot: np.ndarray
+    p: np.ndarray
+    quat: np.ndarray
+
+
+class Dynamics:
+    """Pinocchio model of the arm (gripper locked) with a fast, allocation-light update.
+
+    Args:
+        robot: a :class:`~progauto.robot.RobotSpec`, or an MJCF path (loaded with
+            :func:`~progauto.robot.load_robot`); default: the shipped scene.
+        ee_site: tool-point site name, used only when ``robot`` is a path.
+
+    Attributes:
+        spec: the robot description.
+        n: number of arm joints.
+        model: the reduced Pinocchio model (arm joints only, in the spec's order).
+        data: its Pinocchio data.
+        frame_id: Pinocchio frame id of the tool point.
+        terms: the :class:`DynamicsTerms` arrays that :meth:`compute` fills.
+
+    Raises:
+        RobotModelError: as :func:`~progauto.robot.load_robot`, or when Pinocchio's model
+            lacks an arm joint or the tool frame, orders the joints differently, or disagrees
+            with MuJoCo.
+    """
+
+    def __init__(self, robot: RobotSpec | str | Path | None = None, *, ee_site: str = "ee") -> None:
+        spec = robot if isinstance(robot, RobotSpec) else load_robot(robot, ee_site=ee_site)
+        self.spec = spec
+        path = spec.path
+        try:
+            full = pin.buildModelFromMJCF(str(path))
+        except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ context
+            raise RobotModelError(f"Pinocchio could not build robot model file {path}: {exc}") from exc
+
+        names = list(full.names)
+        missing = [n for n in spec.arm_joint_names if n not in names]
+        if missing:
+            raise RobotModelError(
+                f"Pinocchio's model of {path} lacks arm joint(s) {missing}; it has {names[1:]}"
+            )
+        q_ref = pin.neutral(full)
+        lock = []
+        mj = spec.model
+        for jid in range(1, full.njoints):
+            name = names[jid]
+            if name in spec.arm_joint_names:
+                continue
+            lock.append(jid)
+            mj_j = mujoco.mj_name2id(mj, mujoco.mjtObj.mjOBJ_JOINT, name)
+            jm = full.joints[jid]
+            if mj_j >= 0 and jm.nq == 1:
+                q_ref[jm.idx_q] = mj.qpos0[mj.jnt_qposadr[mj_j]]
+        model = pin.buildReducedModel(full, lock, q_ref) if lock else full
+        if tuple(model.names[1:]) != spec.arm_joint_names:
+            raise RobotModelError(
+                f"Pinocchio's arm joints in {path} are {list(model.names[1:])}, MuJoCo's are"
+                f" {list(spec.arm_joint_names)}"
+            )
+        if not model.existFrame(spec.ee_site):
+            raise RobotModelError(f"Pinocchio's model of {path} has no frame {spec.ee_site!r}")
+        model.gravity = pin.Motion(np.concatenate([mj.opt.gravity, np.zeros(3)]))
+
+        self.model = model
+        self.data = model.createData()
+        self.frame_id = int(model.getFrameId(spec.ee_site))
+        self.n = n = model.nv
+        self.terms = DynamicsTerms(
+            M=np.zeros((n, n)),
+            C=np.zeros((n, n)),
+            g=np.zeros(n),
+            J=np.zeros((6, n)),
+            Jdot=np.zeros((6, n)),
+            p=np.zeros(3),
+            quat=np.array([1.0, 0.0, 0.0, 0.0]),
+        )
+        self._lower = np.tril(np.ones((n, n), dtype=bool), -1)
+        self._rot = np.zeros((3, 3))
+        self._rot9 = self._rot.reshape(9)
+        self._quat_new = np.zeros(4)
+        self._has_quat_prev = False
+        self._check_against_mujoco()
+        self._has_quat_prev = False
+
+    @property
+    def mass_with_gripper(self) -> float:
+        """Mass (kg) of the last arm body in the reduced model: link 7 plus the gripper.
+
+        ``buildReducedModel`` merges the locked gripper bodies into the last arm link; this
+        equals MuJoCo's subtree mass of that link (checked on construction).
+        """
+        return float(self.model.inertias[self.n].mass)
+
+    @property
+    def total_mass(self) -> float:
+        """Mass (kg) of everything the arm moves (links 1..n and the gripper)."""
+        return float(sum(self.model.inertias[i].mass for i in range(1, self.model.njoints)))
+
+    def compute(self, q: np.ndarray, qd: np.ndarray) -> DynamicsTerms:
+        """Update every term at the state ``(q, qd)``.
+
+        One pass of Pinocchio calls: ``computeJointJacobiansTimeVariation`` (kinematics,
+        joint Jacobians and their derivatives), ``updateFramePlacement``, ``crba``,
+        ``computeCoriolisMatrix``, ``computeGeneralizedGravity``, then the frame Jacobians.
+
+        Args:
+            q: arm joint positions (rad), shape (n,), float64.
+            qd: arm joint velocities (rad/s), shape (n,), float64.
+
+        Returns:
+            :attr:`terms`, the same preallocated arrays every call (overwritten in place).
+        """
+        model, data, t = self.model, self.data, self.terms
+        fid = self.frame_id
+        pin.computeJointJacobiansTimeVariation(model, data, q, qd)
+        pin.updateFramePlacement(model, data, fid)
+        pin.crba(model, data, q)
+        pin.computeCoriolisMatrix(model, data, q, qd)
+        pin.computeGeneralizedGravity(model, data, q)
+        np.copyto(t.M, data.M)
+        np.copyto(t.M, t.M.T, where=self._lower)  # crba's upper triangle is the reference
+        np.copyto(t.C, data.C)
+        np.copyto(t.g, data.g)
+        np.copyto(t.J, pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED))
+        np.copyto(
+            t.Jdot, pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        )
+        placement = data.oMf[fid]
+        np.copyto(t.p, placement.translation)
+        np.copyto(self._rot, placement.rotation)
+        quat = self._quat_new
+        mujoco.mju_mat2Quat(quat, self._rot9)
+        # t.quat still holds the previous call's quaternion: keep the sign continuous.
+        if self._has_quat_prev and mujoco.mju_dot(quat, t.quat) < 0.0:
+            np.negative(quat, out=t.quat)
+        else:
+            np.copyto(t.quat, quat)
+        self._has_quat_prev = True
+        return t
+
+    def _check_against_mujoco(self) -> None:
+        spec, mj = self.spec, self.spec.model
+        data = mujoco.MjData(mj)
+        q = np.array(spec.home_q)
+        data.qpos[spec.arm_qpos_adr] = q
+        mujoco.mj_forward(mj, data)
+        m_full = np.zeros((mj.nv, mj.nv))
+        mujoco.mj_fullM(mj, data, m_full)
+        dofs = spec.arm_dof_adr
+        m_mj = m_full[np.ix_(dofs, dofs)]
+        g_mj = data.qfrc_bias[dofs]
+        p_mj = data.site_xpos[spec.ee_site_id]
+        t = self.compute(q, np.zeros(self.n))
+        first_body = int(mj.jnt_bodyid[spec.arm_joint_ids[0]])
+        last_body = int(mj.jnt_bodyid[spec.arm_joint_ids[-1]])
+        checks = [
+            ("moving mass (kg)", self.total_mass, float(mj.body_subtreemass[first_body])),
+            ("last link + gripper mass (kg)", self.mass_with_gripper, float(mj.body_subtreemass[last_body])),
+            ("M(q_home)", t.M, m_mj),
+            ("g(q_home)", t.g, g_mj),
+            ("tool position at q_home", t.p, p_mj),
+        ]
+        for what, pin_value, mj_value in checks:
+            err = float(np.max(np.abs(np.asarray(pin_value) - np.asarray(mj_value))))
+            if not err <= _AGREEMENT_TOL * max(1.0, float(np.max(np.abs(mj_value)))):
+                raise RobotModelError(
+                    f"Pinocchio and MuJoCo disagree on {what} for {spec.path} (max difference"
+                    f" {err:.3g}): Pinocchio's MJCF parser read the file differently"
+                )
