@@ -117,7 +117,7 @@ def test_path_hits_vias_rests_at_ends_and_derivatives_match_fd(
 def test_spline_does_not_stop_at_via_points_and_is_smooth_across_them() -> None:
     times = np.array([0.0, 1.0, 2.2, 3.0])
     pos = np.array([[0, 0, 0], [0.3, 0.1, 0], [0.5, 0.4, 0.1], [0.4, 0.6, 0.0]], float)
-    quat = rotvec_to_quat([[0, 0, 0], [0, 0, 0.4], [0.2, 0, 0.6], [0, 0.1, 0.9]])
+    quat = rotvec_to_quat(np.array([[0, 0, 0], [0, 0, 0.4], [0.2, 0, 0.6], [0, 0.1, 0.9]]))
     path = MinJerkPath(times, pos, quat)
     _, _, tw, _ = path.evaluate(times[1:-1])
     assert np.all(np.linalg.norm(tw[:, :3], axis=1) > 0.05)  # passes through, does not stop
@@ -157,7 +157,7 @@ def test_single_axis_rotation_stays_on_the_geodesic() -> None:
 
 
 def test_start_velocity_is_respected_and_bad_inputs_raise() -> None:
-    path = MinJerkPath([0.0, 1.0, 2.0], [[0, 0, 0], [0.2, 0, 0], [0.3, 0.1, 0]], v0=[0.2, 0.0, 0.1], omega0=[0, 0, 0.3])
+    path = MinJerkPath([0.0, 1.0, 2.0], np.array([[0, 0, 0], [0.2, 0, 0], [0.3, 0.1, 0]]), v0=[0.2, 0.0, 0.1], omega0=[0, 0, 0.3])
     np.testing.assert_allclose(path.velocity(0.0), [0.2, 0.0, 0.1, 0, 0, 0.3], atol=1e-12)
     np.testing.assert_allclose(path.velocity(2.0), 0.0, atol=1e-12)
     with pytest.raises(ValueError, match="times"):
@@ -167,8 +167,8 @@ def test_start_velocity_is_respected_and_bad_inputs_raise() -> None:
     with pytest.raises(ValueError, match="unit norm"):
         MinJerkPath([0.0, 1.0], np.zeros((2, 3)), [[1, 0, 0, 0], [2, 0, 0, 0]])
     with pytest.raises(ValueError, match="via 1"):
-        MinJerkPath([0.0, 1.0], np.zeros((2, 3)), rotvec_to_quat([[0, 0, 0], [0, 0, 3.0]]))
-    MinJerkPath([0.0, 1.0], np.zeros((2, 3)), rotvec_to_quat([[0, 0, 0], [0, 0, 3.0]]), stop_at_via=True)
+        MinJerkPath([0.0, 1.0], np.zeros((2, 3)), rotvec_to_quat(np.array([[0, 0, 0], [0, 0, 3.0]])))
+    MinJerkPath([0.0, 1.0], np.zeros((2, 3)), rotvec_to_quat(np.array([[0, 0, 0], [0, 0, 3.0]])), stop_at_via=True)
 
 
 # --------------------------------------------------------------------- the operator
@@ -525,10 +525,12 @@ def test_modification_push_rises_to_10N_within_0p2s_then_guides_the_new_path() -
         robot_b.at(t)
         w, _ = op_b.step(t, robot_b.p, robot_b.q, robot_b.v, autonomous=True)
         if op_b.mode == PUSHING:
+            assert op_b.push_start_time is not None
             peak[round((t - op_b.push_start_time) / dt)] = w.copy()
     assert np.linalg.norm(peak[200][:3]) == pytest.approx(10.0, abs=1e-9)
     assert np.linalg.norm(peak[300][:3]) == pytest.approx(10.0, abs=1e-9)
     np.testing.assert_allclose(peak[200][3:], 0.0)
+    assert op_b.push_start_time is not None
     d = new_via[0] - robot_b.paths[2].pose(op_b.push_start_time)[0]
     assert np.dot(peak[200][:3], d / np.linalg.norm(d)) == pytest.approx(10.0, rel=0.02)
     assert any(e[1] == "give_up" for e in op_b.events)  # the stiff robot never gave way

@@ -122,7 +122,7 @@ __all__ = [
     "PUSHING",
 ]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 Pose = Tuple[ArrayLike, ArrayLike]
 
 #: Operator modes (``Operator.mode``).
@@ -307,6 +307,7 @@ class OperatorParams:
         for f in fields(self):
             name = f.name
             value = getattr(self, name)
+            lo: Any
             lo, lo_inc, hi, hi_inc = self._RANGES[name]
             lo_name = None
             if isinstance(lo, str):
@@ -752,9 +753,12 @@ class Operator:
         person applies on the robot, and whether a cue is given on this step.
         """
         try:
-            px, py, pz = p.tolist() if type(p) is np.ndarray else p  # type: ignore[union-attr]
-            qw, qx, qy, qz = Q.tolist() if type(Q) is np.ndarray else Q  # type: ignore[union-attr]
-            vx, vy, vz, wx, wy, wz = v.tolist() if type(v) is np.ndarray else v  # type: ignore[union-attr]
+            pa: Any = p.tolist() if type(p) is np.ndarray else p
+            qa: Any = Q.tolist() if type(Q) is np.ndarray else Q
+            va: Any = v.tolist() if type(v) is np.ndarray else v
+            px, py, pz = pa
+            qw, qx, qy, qz = qa
+            vx, vy, vz, wx, wy, wz = va
             t = float(t)
             chk = float(px + py + pz + qw + qx + qy + qz + vx + vy + vz + wx + wy + wz + t)
             n2 = float(qw * qw + qx * qx + qy * qy + qz * qz)
@@ -1021,7 +1025,7 @@ class Operator:
             self._mode = PUSHING
             self._push_t0 = t
             self.push_start_time = t
-            self._push_dir = tuple((d / nd).tolist())  # type: ignore[assignment]
+            self._push_dir = ((target[0] - px) / nd, (target[1] - py) / nd, (target[2] - pz) / nd)
         else:
             self._mode = GUIDING
             self._start_modified_rest(t, (px, py, pz), (qw, qx, qy, qz), (vx, vy, vz, wx, wy, wz))

@@ -47,7 +47,7 @@ from __future__ import annotations
 
 import bisect
 import math
-from typing import Optional, Sequence, Tuple
+from typing import Any, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -64,7 +64,7 @@ __all__ = [
     "quat_angle",
 ]
 
-FloatArray = NDArray[np.float64]
+FloatArray = NDArray[np.floating[Any]]
 
 #: Length (m) counted for one radian of rotation when via times are spread along a path
 #: that both translates and rotates (a hand-held tool point about 10 cm from the wrist).
@@ -78,10 +78,8 @@ _MAX_CHART_ANGLE = 0.9 * math.pi
 
 def quat_mul(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Hamilton product ``a * b`` of ``[w, x, y, z]`` quaternions (broadcast over leading axes)."""
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=float), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=float), -1, 0)
     return np.stack(
         [
             aw * bw - ax * bx - ay * by - az * bz,
@@ -95,19 +93,19 @@ def quat_mul(a: ArrayLike, b: ArrayLike) -> FloatArray:
 
 def quat_conj(q: ArrayLike) -> FloatArray:
     """Conjugate (the inverse of a unit quaternion)."""
-    q = np.array(q, dtype=float)
-    q[..., 1:] *= -1.0
-    return q
+    out = np.array(q, dtype=float)
+    out[..., 1:] *= -1.0
+    return out
 
 
 def rotvec_to_quat(r: ArrayLike) -> FloatArray:
     """Exponential map: rotation vector ``theta * axis`` (rad) -> unit quaternion."""
-    r = np.asarray(r, dtype=float)
-    th = np.linalg.norm(r, axis=-1)
+    ra = np.asarray(r, dtype=float)
+    th = np.linalg.norm(ra, axis=-1)
     small = th < 1e-6
     safe = np.where(small, 1.0, th)
     k = np.where(small, 0.5 - th * th / 48.0, np.sin(0.5 * safe) / safe)
-    return np.concatenate([np.cos(0.5 * th)[..., None], k[..., None] * r], axis=-1)
+    return np.concatenate([np.cos(0.5 * th)[..., None], k[..., None] * ra], axis=-1)
 
 
 def quat_to_rotvec(q: ArrayLike) -> FloatArray:
@@ -115,22 +113,23 @@ def quat_to_rotvec(q: ArrayLike) -> FloatArray:
 
     ``q`` and ``-q`` give the same result (the sign with ``w >= 0`` is used).
     """
-    q = np.asarray(q, dtype=float)
-    sgn = np.where(q[..., :1] < 0.0, -1.0, 1.0)
-    q = q * sgn
-    w = q[..., 0]
-    v = q[..., 1:]
+    qa = np.asarray(q, dtype=float)
+    qa = qa * np.where(qa[..., :1] < 0.0, -1.0, 1.0)
+    w = qa[..., 0]
+    v = qa[..., 1:]
     n = np.linalg.norm(v, axis=-1)
     small = n < 1e-9
     safe_n = np.where(small, 1.0, n)
     safe_w = np.where(small, np.maximum(w, 1e-300), 1.0)
     k = np.where(small, 2.0 / safe_w, 2.0 * np.arctan2(n, w) / safe_n)
-    return k[..., None] * v
+    out: FloatArray = k[..., None] * v
+    return out
 
 
 def quat_angle(a: ArrayLike, b: ArrayLike) -> FloatArray:
     """Rotation angle (rad, in [0, pi]) between orientations ``a`` and ``b``."""
-    return np.linalg.norm(quat_to_rotvec(quat_mul(a, quat_conj(b))), axis=-1)
+    out: FloatArray = np.linalg.norm(quat_to_rotvec(quat_mul(a, quat_conj(b))), axis=-1)
+    return out
 
 
 # ----------------------------------------------------------------- min-jerk profile
@@ -141,11 +140,11 @@ def min_jerk_profile(s: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray]:
 
     Returns (value, d/ds, d2/ds2); ``s`` is clamped to [0, 1].
     """
-    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
-    s2 = s * s
-    x = s2 * s * (10.0 + s * (-15.0 + 6.0 * s))
-    xd = s2 * (30.0 + s * (-60.0 + 30.0 * s))
-    xdd = s * (60.0 + s * (-180.0 + 120.0 * s))
+    u = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+    u2 = u * u
+    x = u2 * u * (10.0 + u * (-15.0 + 6.0 * u))
+    xd = u2 * (30.0 + u * (-60.0 + 30.0 * u))
+    xdd = u * (60.0 + u * (-180.0 + 120.0 * u))
     return x, xd, xdd
 
 
@@ -403,10 +402,12 @@ class MinJerkPath:
 
     # ------------------------------------------------------------------ vectorised
 
-    def _channels(self, t: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    def _channels(
+        self, t: ArrayLike
+    ) -> Tuple[NDArray[np.intp], FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
         """Interval index, and value / 1st / 2nd derivative of the 6 channels at t."""
-        t = np.asarray(t, dtype=float)
-        tc = np.clip(t, self.t0, self.t1)
+        ta = np.asarray(t, dtype=float)
+        tc = np.clip(ta, self.t0, self.t1)
         k = np.clip(np.searchsorted(self.times, tc, side="right") - 1, 0, self._n - 1)
         tau = tc - self.times[k]
         c = self._coefs[k]  # (..., 6, 6)
@@ -414,7 +415,7 @@ class MinJerkPath:
         x = c[..., 0] + tau * (c[..., 1] + tau * (c[..., 2] + tau * (c[..., 3] + tau * (c[..., 4] + tau * c[..., 5]))))
         xd = c[..., 1] + tau * (2 * c[..., 2] + tau * (3 * c[..., 3] + tau * (4 * c[..., 4] + tau * 5 * c[..., 5])))
         xdd = 2 * c[..., 2] + tau * (6 * c[..., 3] + tau * (12 * c[..., 4] + tau * 20 * c[..., 5]))
-        outside = (t < self.t0) | (t > self.t1)
+        outside = (ta < self.t0) | (ta > self.t1)
         xd = np.where(outside[..., None], 0.0, xd)
         xdd = np.where(outside[..., None], 0.0, xdd)
         return k, x, xd, xdd, outside
