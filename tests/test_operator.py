@@ -405,6 +405,38 @@ def test_lets_go_after_the_robot_moves_by_itself_and_stays_off() -> None:
     assert 0.3 < fnorm[k_mid] / max(fnorm[k_rel], 1e-12) < 0.7
 
 
+def test_lets_go_at_once_when_an_autonomous_robot_starts_the_next_segment() -> None:
+    """The person is in the dwell at a segment end, the robot (autonomous) moves off on its
+    own: the person does not hold it back for the rest of let_go_after_s."""
+    prm = OperatorParams(let_go_after_s=2.0, **QUIET)
+    op = Operator(pick_and_place(), prm, seed=0)
+    robot = PointMass(A, QA)
+    dt = 1e-3
+    t_auto = t_move = None
+    released = None
+    for k in range(int(8.0 / dt)):
+        t = k * dt
+        if t_auto is None and op.path is not None and t >= op.path.t1 - 0.1:
+            t_auto = t
+            t_move = op.path.t1 + 0.2  # during the dwell
+        auto = t_auto is not None
+        if t_move is not None and t >= t_move:
+            robot.v[:] = [0.0, -0.1, 0.0, 0.0, 0.0, 0.0]  # the robot drives itself
+            robot.p += robot.v[:3] * dt
+            w, cue = op.step(t, robot.p, robot.q, robot.v, autonomous=auto)
+        else:
+            w, cue = op.step(t, robot.p, robot.q, robot.v, autonomous=auto)
+            robot.advance(w, dt)
+        assert not (auto and cue)
+        if op.mode != "guiding" and released is None:
+            released = t
+    assert t_auto is not None and t_move is not None and released is not None
+    # 0.1 m/s: the robot is 1 cm (pull_away_m) from the held point after about 0.1 s
+    assert t_move + 0.05 <= released < t_move + 0.15
+    assert released < t_auto + prm.let_go_after_s
+    assert op.mode == OFF
+
+
 def test_a_flickering_autonomy_flag_does_not_make_the_person_let_go() -> None:
     prm = OperatorParams(let_go_after_s=0.5)
     op = Operator(pick_and_place(), prm, seed=1)

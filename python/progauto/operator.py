@@ -51,7 +51,11 @@ Behaviour
   if the robot is not autonomous, and starts the next segment at once.
 * **Letting go.** Once ``autonomous`` has been true for ``let_go_after_s`` without a
   break, the person releases the grip (the wrench ramps to zero over ``release_time_s``,
-  no cues meanwhile) and stays off. While off, the person keeps count of the robot's
+  no cues meanwhile) and stays off. The person also releases at once if, the robot
+  being autonomous, it moves away from the end point the person holds in the dwell
+  (faster than ``move_speed_m_per_s``, farther than ``pull_away_m``): an autonomous robot
+  starting the next segment on its own is not held back. (Translation only: a segment
+  that starts with a pure rotation waits for ``let_go_after_s``.) While off, the person keeps count of the robot's
   progress by watching it: a segment has ended when the robot has moved and then comes to
   rest (``rest_*``) within ``arrival_tol_*`` of that segment's nominal end pose (the
   current and the next segment are checked).
@@ -252,6 +256,11 @@ class OperatorParams:
     """Above this angular rate (rad/s) the robot looks moving; range
     (rest_rate_rad_per_s, 100]. Nominal 0.2 rad/s."""
 
+    pull_away_m: float = 0.01
+    """In the dwell, an autonomous robot moving away from the held end point farther than
+    this (m) makes the person let go at once; range (0, 1]. Nominal 1 cm (2 N felt with
+    200 N/m hand stiffness)."""
+
     arrival_tol_m: float = 0.03
     """Distance (m) to a segment's nominal end within which a robot at rest has finished
     that segment (as a person judges it); range (0, 1]. Nominal 3 cm."""
@@ -296,6 +305,7 @@ class OperatorParams:
         "rest_rate_rad_per_s": (0.0, False, 10.0, True),
         "move_speed_m_per_s": ("rest_speed_m_per_s", False, 10.0, True),
         "move_rate_rad_per_s": ("rest_rate_rad_per_s", False, 100.0, True),
+        "pull_away_m": (0.0, False, 1.0, True),
         "arrival_tol_m": (0.0, False, 1.0, True),
         "arrival_tol_rad": (0.0, False, math.pi, True),
         "push_force_N": (0.0, False, 200.0, True),
@@ -558,6 +568,8 @@ class Operator:
         self.path: Optional[MinJerkPath] = None
         self._sample: Any = None
         self._t_next = _INF  # time of the segment end (after the dwell)
+        self._t_motion_end = _INF  # end of the intended motion (start of the dwell)
+        self._end_p: List[float] = [0.0, 0.0, 0.0]
         self._t_prev = -_INF
         self._alpha_dt = -1.0
         self._alpha = 0.0
@@ -725,6 +737,8 @@ class Operator:
     def _set_path(self, path: MinJerkPath) -> None:
         self.path = path
         self._sample = path.sample
+        self._t_motion_end = path.t1
+        self._end_p = path.positions[-1].tolist()
 
     def _next_segment(self) -> None:
         self._segment += 1
@@ -810,7 +824,10 @@ class Operator:
             if autonomous:
                 if self._auto_since is None:
                     self._auto_since = t
-                elif mode == GUIDING and t - self._auto_since >= self.params.let_go_after_s:
+                if mode == GUIDING and (
+                    t - self._auto_since >= self.params.let_go_after_s
+                    or (t >= self._t_motion_end and self._pulled_away(px, py, pz, vx, vy, vz))
+                ):
                     self._mode = mode = RELEASING
                     self._release_t0 = t
                     self.events.append((t, "release", self._cycle, self._segment))
@@ -939,6 +956,24 @@ class Operator:
 
     # ----------------------------------------------------------------- while off
 
+    def _pulled_away(self, px: float, py: float, pz: float, vx: float, vy: float, vz: float) -> bool:
+        """In the dwell: the robot moves (faster than move_speed) away from the held end
+        point and is more than pull_away_m from it."""
+        ex, ey, ez = px - self._end_p[0], py - self._end_p[1], pz - self._end_p[2]
+        P = self.params
+        return (
+            ex * vx + ey * vy + ez * vz > 0.0
+            and vx * vx + vy * vy + vz * vz > P.move_speed_m_per_s**2
+            and ex * ex + ey * ey + ez * ez > P.pull_away_m**2
+        )
+
+    def _moving(self, vx: float, vy: float, vz: float, wx: float, wy: float, wz: float) -> bool:
+        P = self.params
+        return (
+            vx * vx + vy * vy + vz * vz > P.move_speed_m_per_s**2
+            or wx * wx + wy * wy + wz * wz > P.move_rate_rad_per_s**2
+        )
+
     def _at_rest(self, vx: float, vy: float, vz: float, wx: float, wy: float, wz: float) -> bool:
         P = self.params
         return (
@@ -984,12 +1019,8 @@ class Operator:
     def _observe(self, t: float, px: float, py: float, pz: float, qw: float, qx: float, qy: float,
                  qz: float, vx: float, vy: float, vz: float, wx: float, wy: float, wz: float,
                  autonomous: bool) -> None:  # fmt: skip
-        P = self.params
         if not self._moved:
-            if (
-                vx * vx + vy * vy + vz * vz > P.move_speed_m_per_s**2
-                or wx * wx + wy * wy + wz * wz > P.move_rate_rad_per_s**2
-            ):
+            if self._moving(vx, vy, vz, wx, wy, wz):
                 self._moved = True
                 self._t_moved = t
         elif self._at_rest(vx, vy, vz, wx, wy, wz):
