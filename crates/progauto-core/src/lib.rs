@@ -5,6 +5,7 @@
 pub mod dmp;
 pub mod error;
 pub mod params;
+pub mod passivity;
 pub mod quaternion;
 
 pub use dmp::CartesianDmp;

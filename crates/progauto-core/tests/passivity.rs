@@ -4,10 +4,10 @@
 
 use nalgebra::{Matrix6, Vector3, Vector6};
 use progauto_core::quaternion as quat;
-use progauto_core::{fixture, impedance, stiffness, tank, Params};
+use progauto_core::{fixture, impedance, passivity, stiffness, tank, Params};
 use proptest::prelude::*;
 
-/// dV/dt and the bound, for the state drawn.
+/// dV/dt and the bound, for the state drawn, from the core's `passivity::storage_rate`.
 #[allow(clippy::too_many_arguments)]
 fn dv_and_bound(
     p: &Params,
@@ -22,35 +22,13 @@ fn dv_and_bound(
 ) -> (f64, f64) {
     let q_e = quat::positive(&quat::exp(&rot));
     let x_err = Vector6::new(x_err_p[0], x_err_p[1], x_err_p[2], q_e[1], q_e[2], q_e[3]);
-    let fx = fixture::evaluate(&x_err, q_e[0], p);
-    let k = stiffness::stiffness_diag(kappa, p);
-    let d = impedance::damping(&k, lambda, p);
-    let mut kx = Vector6::zeros();
-    for i in 0..6 {
-        kx[i] = k[i] * x_err[i];
-    }
-    let power = -v_err.dot(&kx) - kappa * v_err.dot(&fx.f_v);
-    let beta_r = tank::beta_r(x_t, power, p);
     // Any reference: the law's feedforward cancels in Lambda v~-dot.
     let v_pd = Vector6::new(0.1, -0.2, 0.05, 0.3, 0.0, -0.1);
     let a_pd = Vector6::new(1.0, 0.5, -0.3, 0.2, 0.1, 0.4);
-    let law = impedance::law(
-        lambda, c_x, &d, &k, &v_pd, &a_pd, &v_err, &x_err, &fx.f_v, kappa, beta_r,
+    let r = passivity::storage_rate(
+        p, lambda, c_x, &x_err, &q_e, &v_err, kappa, x_t, &f_h, &v_pd, &a_pd,
     );
-    // (27) with v = v~ + v'_d: Lambda v~-dot = F_h + F_tau - feedforward - C_x v~.
-    let lam_vdot = f_h + law.f_tau - law.feedforward - c_x * v_err;
-    // dV/dt = v~^T Lambda v~-dot + 1/2 v~^T Lambda-dot v~ + k_vf dU/dx~ . A v~ + x_t-dot.
-    let kinetic = v_err.dot(&lam_vdot) + v_err.dot(&(c_x * v_err));
-    let du = fixture::dzeta_dx(&x_err, q_e[0], p) * fx.j_u;
-    let potential = if p.fixtures_enabled {
-        p.k_vf * du.dot(&(impedance::a_matrix(&q_e) * v_err))
-    } else {
-        0.0
-    };
-    let tank_rate = tank::rate(x_t, law.dissipation, power, p);
-    let dv = kinetic + potential + tank_rate;
-    let bound = v_err.dot(&f_h) - (p.mu_c - 1.0) / p.mu_c * law.dissipation;
-    (dv, bound)
+    (r.dv_dt, r.bound)
 }
 
 fn spd(a: [f64; 36], diag: [f64; 6]) -> Matrix6<f64> {
