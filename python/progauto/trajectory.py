@@ -149,15 +149,18 @@ def min_jerk_profile(s: ArrayLike) -> Tuple[FloatArray, FloatArray, FloatArray]:
 
 
 def _min_jerk_inverse(u: FloatArray) -> FloatArray:
-    """s in [0, 1] with min_jerk_profile(s) = u (monotone; bisection, 60 halvings)."""
-    lo = np.zeros_like(u)
-    hi = np.ones_like(u)
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        below = min_jerk_profile(mid)[0] < u
-        lo = np.where(below, mid, lo)
-        hi = np.where(below, hi, mid)
-    return 0.5 * (lo + hi)
+    """s in [0, 1] with min_jerk_profile(s) = u (monotone; bisection, 48 halvings: 4e-15)."""
+    out = []
+    for target in np.asarray(u, dtype=float).reshape(-1).tolist():
+        lo, hi = 0.0, 1.0
+        for _ in range(48):
+            mid = 0.5 * (lo + hi)
+            if mid * mid * mid * (10.0 + mid * (-15.0 + 6.0 * mid)) < target:
+                lo = mid
+            else:
+                hi = mid
+        out.append(0.5 * (lo + hi))
+    return np.array(out).reshape(np.shape(u))
 
 
 def min_jerk_fractions(
@@ -394,10 +397,8 @@ class MinJerkPath:
             m[6:, :5] = coefs[k][:, 1:] * powers
             self._py_dots.append(m.dot)
         self._py_bases = [tuple(bases[k].tolist()) for k in range(n)]
-        end = self.evaluate(np.array([self.t1]))
-        self._py_end = tuple(end[0][0].tolist()) + tuple(end[1][0].tolist()) + (0.0,) * 6
-        start = self.evaluate(np.array([self.t0]))
-        self._py_start = tuple(start[0][0].tolist()) + tuple(start[1][0].tolist()) + (0.0,) * 6
+        self._py_end = self._piece_sample(n - 1, float(t[-1] - t[-2]))[:7] + (0.0,) * 6
+        self._py_start = self._piece_sample(0, 0.0)[:7] + (0.0,) * 6
         self._last_k = 0
 
     # ------------------------------------------------------------------ vectorised
@@ -474,7 +475,9 @@ class MinJerkPath:
         if not (times[k] <= t < times[k + 1]):
             k = bisect.bisect_right(times, t) - 1
             self._last_k = k
-        tau = t - times[k]
+        return self._piece_sample(k, t - times[k])
+
+    def _piece_sample(self, k: int, tau: float) -> Tuple[float, ...]:
         t2 = tau * tau
         px, py, pz, f0, f1, f2, vx, vy, vz, g0, g1, g2 = (
             self._py_dots[k]((1.0, tau, t2, t2 * tau, t2 * t2, t2 * t2 * tau)).tolist()
