@@ -29,7 +29,9 @@ def dyn(scene_spec):
     return Dynamics(scene_spec)
 
 
-def run(plant, dyn, seconds, *, q_target=None, kp=0.0, kd=DAMPING_NMS_PER_RAD, gravity=True, wrench=None):
+def run(
+    plant, dyn, seconds, *, q_target=None, kp=0.0, kd=DAMPING_NMS_PER_RAD, gravity=True, wrench=None
+):
     """Joint-space control at the plant's rate: tau = g(q) + kp (q_target - q) - kd qd."""
     for _ in range(int(round(seconds / plant.dt))):
         q, qd = plant.q, plant.qd
@@ -139,7 +141,9 @@ def test_grasp_carries_the_object_and_release_drops_it(scene_spec, dyn):
     for other in ("object_1", "object_2"):
         assert plant.object_position(other)[2] == pytest.approx(obj0[2], abs=2e-3)
     # Finger joints closed to the object's width.
-    np.testing.assert_allclose(plant.data.qpos[scene_spec.gripper_qpos_adr], scene_spec.gripper_closed, atol=2e-3)
+    np.testing.assert_allclose(
+        plant.data.qpos[scene_spec.gripper_qpos_adr], scene_spec.gripper_closed, atol=2e-3
+    )
 
     # Held still long enough for MuJoCo to mark the object "ready to sleep" (the robot keeps
     # it awake): the release must still let it fall, not freeze it in mid-air.
@@ -228,7 +232,9 @@ def test_set_object_pose_places_and_wakes_an_object(plant, dyn):
     np.testing.assert_allclose(plant.object_position("object_1"), target, atol=1e-12)
     run(plant, dyn, 0.6)
     # It fell into the container and rests on its floor.
-    np.testing.assert_allclose(plant.object_position("object_1"), plant.spec.container_b + [0, 0, 0.02], atol=3e-3)
+    np.testing.assert_allclose(
+        plant.object_position("object_1"), plant.spec.container_b + [0, 0, 0.02], atol=3e-3
+    )
     with pytest.raises(ValueError, match="no graspable object named 'nope'"):
         plant.set_object_pose("nope", target)
 
@@ -242,14 +248,16 @@ def test_reset_restores_the_initial_state(plant, dyn):
     assert plant.time == 0.0 and not plant.gripper_closed and plant.held_object is None
     np.testing.assert_allclose(plant.q, plant.spec.home_q)
     np.testing.assert_array_equal(plant.qd, 0.0)
-    for name, p in zip(plant.object_names, objects0):
+    for name, p in zip(plant.object_names, objects0, strict=True):
         np.testing.assert_allclose(plant.object_position(name), p)
 
 
 def test_torques_are_clamped_to_the_limits(plant):
     tau = np.full(7, 1e4)
     plant.step(tau)
-    np.testing.assert_allclose(plant.data.actuator_force[plant.spec.arm_actuator_ids], plant.spec.torque_limits_nm)
+    np.testing.assert_allclose(
+        plant.data.actuator_force[plant.spec.arm_actuator_ids], plant.spec.torque_limits_nm
+    )
 
 
 def test_bad_step_input_raises(plant):

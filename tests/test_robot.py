@@ -137,7 +137,7 @@ def test_compute_reuses_its_arrays_and_symmetrises_m(model_pair):
     arrays = [a for a in first]
     second = dyn.compute(q + 0.1, np.ones(spec.n_arm))
     assert second is first
-    for a, b in zip(arrays, second):
+    for a, b in zip(arrays, second, strict=True):
         assert a is b
     np.testing.assert_array_equal(second.M, second.M.T)
     assert np.all(np.linalg.eigvalsh(second.M) > 0)
@@ -206,7 +206,9 @@ def test_lwr4plus_masses_and_kinematics_follow_the_documented_sources():
         axes, [[0, 0, 1], [0, -1, 0], [0, 0, 1], [0, 1, 0], [0, 0, 1], [0, -1, 0], [0, 0, 1]]
     )
     np.testing.assert_allclose(spec.torque_limits_nm, [176, 176, 100, 100, 100, 38, 38])
-    np.testing.assert_allclose(np.degrees(spec.position_upper_rad), [170, 120, 170, 120, 170, 120, 170], atol=1e-4)
+    np.testing.assert_allclose(
+        np.degrees(spec.position_upper_rad), [170, 120, 170, 120, 170, 120, 170], atol=1e-4
+    )
     np.testing.assert_allclose(m.dof_armature[spec.arm_dof_adr], 0.1)
     np.testing.assert_allclose(m.dof_damping[spec.arm_dof_adr], 0.0)
     assert m.opt.timestep == 0.001
@@ -221,14 +223,18 @@ def test_scene_robot_is_a_verbatim_copy_of_lwr4plus():
 
     def block(path: Path, tag: str) -> str:
         text = path.read_text()
-        return re.search(rf"<!-- BEGIN LWR4\+ {tag}.*?<!-- END LWR4\+ {tag} -->", text, re.S).group(0)
+        return re.search(rf"<!-- BEGIN LWR4\+ {tag}.*?<!-- END LWR4\+ {tag} -->", text, re.S).group(
+            0
+        )
 
     for tag in ("robot", "actuators"):
         assert block(SCENE_XML, tag) == block(LWR4PLUS_XML, tag)
     ms, ma = scene.model, alone.model
     robot_bodies = [b for b in range(1, ma.nbody)]
     for field in ("body_mass", "body_ipos", "body_iquat", "body_inertia", "body_pos", "body_quat"):
-        np.testing.assert_array_equal(getattr(ms, field)[robot_bodies], getattr(ma, field)[robot_bodies])
+        np.testing.assert_array_equal(
+            getattr(ms, field)[robot_bodies], getattr(ma, field)[robot_bodies]
+        )
     np.testing.assert_array_equal(scene.home_q, alone.home_q)
     np.testing.assert_array_equal(scene.gripper_closed, alone.gripper_closed)
     assert ms.opt.timestep == ma.opt.timestep
@@ -262,12 +268,22 @@ def test_home_is_elbow_up_with_the_tool_pointing_down(name):
     assert tool_z @ [0, 0, -1] > np.cos(np.radians(0.1))
     # Elbow up: the elbow is above the line from the shoulder to the wrist.
     j = spec.arm_joint_ids
-    shoulder, elbow, wrist = (data.xanchor[j[1]], data.xanchor[j[2 if spec.n_arm == 6 else 3]], data.xanchor[j[-2]])
-    s = (elbow - shoulder)[[0, 1]] @ (wrist - shoulder)[[0, 1]] / np.linalg.norm((wrist - shoulder)[[0, 1]]) ** 2
+    shoulder, elbow, wrist = (
+        data.xanchor[j[1]],
+        data.xanchor[j[2 if spec.n_arm == 6 else 3]],
+        data.xanchor[j[-2]],
+    )
+    s = (
+        (elbow - shoulder)[[0, 1]]
+        @ (wrist - shoulder)[[0, 1]]
+        / np.linalg.norm((wrist - shoulder)[[0, 1]]) ** 2
+    )
     assert elbow[2] > shoulder[2] + s * (wrist - shoulder)[2]
     if spec.feeder_a is not None:
         p = data.site_xpos[spec.ee_site_id]
-        np.testing.assert_allclose(p, 0.5 * (spec.feeder_a + spec.container_b) + [0, 0, 0.25], atol=1e-4)
+        np.testing.assert_allclose(
+            p, 0.5 * (spec.feeder_a + spec.container_b) + [0, 0, 0.25], atol=1e-4
+        )
 
 
 def test_inverse_kinematics_reaches_the_feeder_with_the_tool_down():
@@ -313,7 +329,9 @@ def test_malformed_xml_raises_with_the_path_and_position(tmp_path):
 
 
 def test_mujoco_rejection_raises_robot_model_error(tmp_path):
-    path = _write(tmp_path, '<mujoco><worldbody><geom type="nonsense"/></worldbody></mujoco>', "bad.xml")
+    path = _write(
+        tmp_path, '<mujoco><worldbody><geom type="nonsense"/></worldbody></mujoco>', "bad.xml"
+    )
     with pytest.raises(RobotModelError, match=r"MuJoCo could not load robot model file .*bad\.xml"):
         load_robot(path)
 
@@ -346,19 +364,29 @@ def test_unreachable_feeder_raises(tmp_path):
         '    <site name="feeder_A" pos="2.5 0 0.1"/>\n  </worldbody>',
         "far.xml",
     )
-    with pytest.raises(RobotModelError, match=r"far\.xml: feeder_A at \[2\.5, 0\.0, 0\.1\] m is not reachable"):
+    with pytest.raises(
+        RobotModelError, match=r"far\.xml: feeder_A at \[2\.5, 0\.0, 0\.1\] m is not reachable"
+    ):
         load_robot(path)
 
 
 def test_robot_not_wrapped_in_an_identity_body_raises(tmp_path):
-    path = _arm6_variant(tmp_path, '<body name="arm6_mount">', '<body name="arm6_mount" pos="0 0 0.5">', "unwrapped.xml")
+    path = _arm6_variant(
+        tmp_path,
+        '<body name="arm6_mount">',
+        '<body name="arm6_mount" pos="0 0 0.5">',
+        "unwrapped.xml",
+    )
     with pytest.raises(RobotModelError, match=r"unwrapped\.xml.*Pinocchio ignores that pose"):
         load_robot(path)
 
 
 def test_robot_not_first_body_raises(tmp_path):
     path = _arm6_variant(
-        tmp_path, "  <worldbody>\n", '  <worldbody>\n    <body name="box"><freejoint/><geom size="0.1"/></body>\n', "second.xml"
+        tmp_path,
+        "  <worldbody>\n",
+        '  <worldbody>\n    <body name="box"><freejoint/><geom size="0.1"/></body>\n',
+        "second.xml",
     )
     with pytest.raises(RobotModelError, match=r"second\.xml.*must be the first body"):
         load_robot(path)
@@ -374,7 +402,9 @@ def test_include_raises(tmp_path):
 def test_arm_joint_without_motor_raises(tmp_path):
     text = re.sub(r'<motor name="elbow_motor"[^>]*/>', "", ARM6_XML.read_text())
     path = _write(tmp_path, text, "nomotor.xml")
-    with pytest.raises(RobotModelError, match=r"nomotor\.xml: arm joint 'elbow' needs exactly one <motor>"):
+    with pytest.raises(
+        RobotModelError, match=r"nomotor\.xml: arm joint 'elbow' needs exactly one <motor>"
+    ):
         load_robot(path)
 
 
@@ -385,5 +415,7 @@ def test_wrong_home_size_raises(tmp_path):
         'data="0 0 0"',
         "home.xml",
     )
-    with pytest.raises(RobotModelError, match=r"home\.xml: custom numeric 'progauto_home' has 3 value"):
+    with pytest.raises(
+        RobotModelError, match=r"home\.xml: custom numeric 'progauto_home' has 3 value"
+    ):
         load_robot(path)

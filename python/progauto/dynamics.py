@@ -91,7 +91,9 @@ class Dynamics:
         try:
             full = pin.buildModelFromMJCF(str(path))
         except Exception as exc:  # Pinocchio raises ValueError/RuntimeError with C++ context
-            raise RobotModelError(f"Pinocchio could not build robot model file {path}: {exc}") from exc
+            raise RobotModelError(
+                f"Pinocchio could not build robot model file {path}: {exc}"
+            ) from exc
 
         names = list(full.names)
         missing = [n for n in spec.arm_joint_names if n not in names]
@@ -135,6 +137,13 @@ class Dynamics:
             quat=np.array([1.0, 0.0, 0.0, 0.0]),
         )
         self._lower = np.tril(np.ones((n, n), dtype=bool), -1)
+        # Live views of Pinocchio's own storage (allocated once in Data, written in place by
+        # the algorithms): cached to save a wrapper per access. The construction-time check
+        # below, and tests/test_robot.py, would see stale values.
+        self._pin_M = self.data.M
+        self._pin_C = self.data.C
+        self._pin_g = self.data.g
+        self._placement = self.data.oMf[self.frame_id]
         self._rot = np.zeros((3, 3))
         self._rot9 = self._rot.reshape(9)
         self._quat_new = np.zeros(4)
@@ -177,15 +186,15 @@ class Dynamics:
         pin.crba(model, data, q)
         pin.computeCoriolisMatrix(model, data, q, qd)
         pin.computeGeneralizedGravity(model, data, q)
-        np.copyto(t.M, data.M)
+        np.copyto(t.M, self._pin_M)
         np.copyto(t.M, t.M.T, where=self._lower)  # crba's upper triangle is the reference
-        np.copyto(t.C, data.C)
-        np.copyto(t.g, data.g)
+        np.copyto(t.C, self._pin_C)
+        np.copyto(t.g, self._pin_g)
         np.copyto(t.J, pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED))
         np.copyto(
             t.Jdot, pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
         )
-        placement = data.oMf[fid]
+        placement = self._placement
         np.copyto(t.p, placement.translation)
         np.copyto(self._rot, placement.rotation)
         quat = self._quat_new
@@ -215,7 +224,11 @@ class Dynamics:
         last_body = int(mj.jnt_bodyid[spec.arm_joint_ids[-1]])
         checks = [
             ("moving mass (kg)", self.total_mass, float(mj.body_subtreemass[first_body])),
-            ("last link + gripper mass (kg)", self.mass_with_gripper, float(mj.body_subtreemass[last_body])),
+            (
+                "last link + gripper mass (kg)",
+                self.mass_with_gripper,
+                float(mj.body_subtreemass[last_body]),
+            ),
             ("M(q_home)", t.M, m_mj),
             ("g(q_home)", t.g, g_mj),
             ("tool position at q_home", t.p, p_mj),

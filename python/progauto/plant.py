@@ -32,6 +32,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .robot import RobotModelError, RobotSpec, load_robot
 
@@ -106,7 +107,9 @@ class Plant:
         self._rng = rng if rng is not None else np.random.default_rng(seed)
         # Exact discretisation of the first-order filter y' = 2 pi fc (x - y).
         self._filter_alpha = (
-            None if filter_cutoff_hz is None else 1.0 - math.exp(-2.0 * math.pi * filter_cutoff_hz * self.dt)
+            None
+            if filter_cutoff_hz is None
+            else 1.0 - math.exp(-2.0 * math.pi * filter_cutoff_hz * self.dt)
         )
         self._grasp_radius = float(grasp_radius_m)
 
@@ -114,6 +117,10 @@ class Plant:
         self._ee_body = spec.ee_body_id
         self._qadr = np.array(spec.arm_qpos_adr)
         self._vadr = np.array(spec.arm_dof_adr)
+        # Views of MuJoCo's state (mjData's buffers never move), cached for speed.
+        self._ee_xpos = d.site_xpos[self._sid]
+        self._ee_xmat = d.site_xmat[self._sid]
+        self._qfrc_applied = d.qfrc_applied
         self._qpos_view = _contiguous_view(d.qpos, self._qadr)
         self._qvel_view = _contiguous_view(d.qvel, self._vadr)
         self._act = np.array(spec.arm_actuator_ids)
@@ -148,7 +155,7 @@ class Plant:
         self.reset()
 
     # ----------------------------------------------------------------- state
-    def reset(self, q0: np.ndarray | None = None) -> None:
+    def reset(self, q0: ArrayLike | None = None) -> None:
         """Reset the whole simulation: arm at ``q0`` at rest, gripper open, objects back at
         their initial poses, no grasp, tare and sensor filter cleared, time 0.
 
@@ -173,7 +180,7 @@ class Plant:
         self._has_quat_prev = False
         mujoco.mj_forward(m, d)
 
-    def step(self, tau: np.ndarray, wrench: np.ndarray | None = None) -> None:
+    def step(self, tau: ArrayLike, wrench: ArrayLike | None = None) -> None:
         """Advance one timestep.
 
         Args:
@@ -201,7 +208,7 @@ class Plant:
                 np.divide(tau, self._gear, out=self._ctrl_view)
         else:
             d.ctrl[self._act] = tau / self._gear
-        d.qfrc_applied[:] = 0.0
+        self._qfrc_applied.fill(0.0)
         if wrench is not None:
             w = wrench
             if not isinstance(w, np.ndarray) or w.dtype != np.float64 or w.shape != (6,):
@@ -210,9 +217,7 @@ class Plant:
                     raise ValueError(f"`wrench` must have shape (6,), got {w.shape}")
             if not math.isfinite(mujoco.mju_dot(w, w)):
                 raise ValueError(f"`wrench` must be finite, got {w!r}")
-            mujoco.mj_applyFT(
-                m, d, w[:3], w[3:], d.site_xpos[self._sid], self._ee_body, d.qfrc_applied
-            )
+            mujoco.mj_applyFT(m, d, w[:3], w[3:], self._ee_xpos, self._ee_body, self._qfrc_applied)
         # mj_step1 has already run for the current state (reset's mj_forward, or the end of
         # the previous step), so positions and velocities seen by the caller and by
         # mj_applyFT are those of the current time; mj_step2 integrates.
@@ -245,7 +250,7 @@ class Plant:
     @property
     def ee_position(self) -> np.ndarray:
         """Tool-point position in the world (m), shape (3,). Plant-owned, refilled on access."""
-        np.copyto(self._p, self.data.site_xpos[self._sid])
+        np.copyto(self._p, self._ee_xpos)
         return self._p
 
     @property
@@ -255,7 +260,7 @@ class Plant:
         The sign is chosen continuous with the previous access (``q`` and ``-q`` are the
         same orientation), starting afresh at :meth:`reset`.
         """
-        mujoco.mju_mat2Quat(self._quat_new, self.data.site_xmat[self._sid])
+        mujoco.mju_mat2Quat(self._quat_new, self._ee_xmat)
         if self._has_quat_prev and mujoco.mju_dot(self._quat_new, self._quat) < 0.0:
             np.negative(self._quat_new, out=self._quat)
         else:
@@ -365,7 +370,7 @@ class Plant:
         return self.data.xipos[self._objects[self._object_index(name)][1]].copy()
 
     def set_object_pose(
-        self, name: str, position_m: np.ndarray, quat: np.ndarray = (1.0, 0.0, 0.0, 0.0)
+        self, name: str, position_m: ArrayLike, *, quat: ArrayLike = (1.0, 0.0, 0.0, 0.0)
     ) -> None:
         """Place a free object at rest at a pose (e.g. the next object on the feeder).
 
@@ -411,7 +416,7 @@ class Plant:
         self._tare_mass = self.held_object_mass
         self._tare_com_ee[:] = r.T @ (c - d.site_xpos[self._sid])
 
-    def wrist_wrench(self, person_wrench: np.ndarray | None = None) -> np.ndarray:
+    def wrist_wrench(self, person_wrench: ArrayLike | None = None) -> np.ndarray:
         """One sample of the wrist force/torque sensor's estimate of the external load.
 
         .. math:: w = w_P + w_{obj} - w_{tare} (+ \\text{noise}),\\ \\text{then low-pass}
@@ -437,14 +442,14 @@ class Plant:
         else:
             np.copyto(w, person_wrench)
         d = self.data
-        p = d.site_xpos[self._sid]
+        p = self._ee_xpos
         g = self._gravity
         if self._held is not None:
             body = self._objects[self._held][1]
-            _add_weight(w, float(self.model.body_mass[body]), d.xipos[body] - p, g)
+            _add_weight(w, mass=float(self.model.body_mass[body]), r=d.xipos[body] - p, g=g)
         if self._tare_mass != 0.0:
-            r = d.site_xmat[self._sid].reshape(3, 3)
-            _add_weight(w, -self._tare_mass, r @ self._tare_com_ee, g)
+            r = self._ee_xmat.reshape(3, 3)
+            _add_weight(w, mass=-self._tare_mass, r=r @ self._tare_com_ee, g=g)
         if self._noisy:
             self._rng.standard_normal(out=self._noise)
             w[:3] += self._force_std * self._noise[:3]
@@ -461,7 +466,7 @@ class Plant:
         return y
 
 
-def _add_weight(w: np.ndarray, mass: float, r: np.ndarray, g: np.ndarray) -> None:
+def _add_weight(w: np.ndarray, *, mass: float, r: np.ndarray, g: np.ndarray) -> None:
     """w += the wrench of a point mass ``mass`` at offset ``r`` from the reference point."""
     fx, fy, fz = mass * g[0], mass * g[1], mass * g[2]
     rx, ry, rz = float(r[0]), float(r[1]), float(r[2])
@@ -493,7 +498,10 @@ def _graspable_objects(spec: RobotSpec, m: mujoco.MjModel) -> list[tuple[str, in
             continue
         b1, b2 = int(m.eq_obj1id[eq]), int(m.eq_obj2id[eq])
         for robot_body, obj in ((b1, b2), (b2, b1)):
-            if int(m.body_rootid[robot_body]) != robot_root or int(m.body_rootid[obj]) == robot_root:
+            if (
+                int(m.body_rootid[robot_body]) != robot_root
+                or int(m.body_rootid[obj]) == robot_root
+            ):
                 continue
             jnt = int(m.body_jntadr[obj])
             if m.body_jntnum[obj] != 1 or int(m.jnt_type[jnt]) != int(mujoco.mjtJoint.mjJNT_FREE):

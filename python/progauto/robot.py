@@ -39,6 +39,7 @@ from typing import NamedTuple
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 __all__ = [
     "ASSETS_DIR",
@@ -173,7 +174,7 @@ class RobotSpec:
         """Number of arm joints."""
         return len(self.arm_joint_names)
 
-    def ee_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def ee_pose(self, q: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics of the tool point (MuJoCo, gripper at its reference).
 
         Args:
@@ -192,11 +193,11 @@ class RobotSpec:
 
     def inverse_kinematics(
         self,
-        position_m: np.ndarray,
+        position_m: ArrayLike,
         *,
-        tool_z: np.ndarray | None = (0.0, 0.0, -1.0),
-        tool_x: np.ndarray | None = None,
-        q_seed: np.ndarray | None = None,
+        tool_z: ArrayLike | None = (0.0, 0.0, -1.0),
+        tool_x: ArrayLike | None = None,
+        q_seed: ArrayLike | None = None,
         max_iterations: int = 500,
     ) -> IkResult:
         """Damped least-squares inverse kinematics of the tool point (MuJoCo kinematics).
@@ -225,7 +226,7 @@ class RobotSpec:
             x_des = np.asarray(tool_x, dtype=float)
             x_des = _unit(x_des - z_des * float(x_des @ z_des))
         q = np.array(self.home_q if q_seed is None else q_seed, dtype=float).reshape(self.n_arm)
-        return _ik(self, p_des, z_des, x_des, q, max_iterations)
+        return _ik(self, p_des=p_des, z_des=z_des, x_des=x_des, q=q, max_iterations=max_iterations)
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -237,6 +238,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 
 def _ik(
     spec: RobotSpec,
+    *,
     p_des: np.ndarray,
     z_des: np.ndarray | None,
     x_des: np.ndarray | None,
@@ -346,10 +348,10 @@ def load_robot(path: str | Path | None = None, *, ee_site: str = "ee") -> RobotS
         model = mujoco.MjModel.from_xml_path(str(path))
     except ValueError as exc:
         raise RobotModelError(f"MuJoCo could not load robot model file {path}: {exc}") from exc
-    return _build_spec(path, model, ee_site)
+    return _build_spec(path, model, ee_site=ee_site)
 
 
-def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
+def _build_spec(path: Path, m: mujoco.MjModel, *, ee_site: str) -> RobotSpec:
     sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, ee_site)
     if sid < 0:
         sites = [_name(m, mujoco.mjtObj.mjOBJ_SITE, i) for i in range(m.nsite)]
@@ -368,7 +370,8 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
     chain.reverse()
     if not chain:
         raise RobotModelError(
-            f"robot model file {path}: site {ee_site!r} is attached to the world body, not to an arm"
+            f"robot model file {path}: site {ee_site!r} is attached to the world body,"
+            " not to an arm"
         )
     root = chain[0]
     if root != 1:
@@ -429,7 +432,10 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
                 f" the robot's tree but neither on the chain to site {ee_site!r} nor below the"
                 " last arm link (a gripper joint)"
             )
-        if int(m.jnt_type[j]) not in (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE)):
+        if int(m.jnt_type[j]) not in (
+            int(mujoco.mjtJoint.mjJNT_SLIDE),
+            int(mujoco.mjtJoint.mjJNT_HINGE),
+        ):
             raise RobotModelError(
                 f"robot model file {path}: gripper joint"
                 f" {_name(m, mujoco.mjtObj.mjOBJ_JOINT, j)!r} must be a slide or hinge joint"
@@ -439,7 +445,7 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
         gripper_joints.append(j)
 
     arm_act, gear = [], []
-    for j, name in zip(arm_joints, arm_names):
+    for j, name in zip(arm_joints, arm_names, strict=True):
         acts = _joint_actuators(m, j)
         motors = [
             a
@@ -461,7 +467,7 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
     gear_arr = np.array(gear)
 
     torque = np.full(len(arm_joints), np.inf)
-    for i, (j, a) in enumerate(zip(arm_joints, arm_act)):
+    for i, (j, a) in enumerate(zip(arm_joints, arm_act, strict=True)):
         if m.actuator_ctrllimited[a]:
             lim = np.abs(m.actuator_ctrlrange[a] * gear_arr[i])
             torque[i] = min(torque[i], float(np.min(lim)))
@@ -473,7 +479,9 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
     grip_act = []
     for j in gripper_joints:
         acts = [
-            a for a in _joint_actuators(m, j) if m.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
+            a
+            for a in _joint_actuators(m, j)
+            if m.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_AFFINE
         ]
         if len(acts) != 1:
             raise RobotModelError(
@@ -485,11 +493,11 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
     grip_open = np.array([m.qpos0[a] for a in grip_qadr], dtype=float)
     closed = _numeric(m, _GRIPPER_CLOSED_NUMERIC)
     if closed is None:
-        closed = []
-        for j, q_open in zip(gripper_joints, grip_open):
+        far_ends = []
+        for j, q_open in zip(gripper_joints, grip_open, strict=True):
             lo, hi = m.jnt_range[j]
-            closed.append(hi if abs(hi - q_open) >= abs(lo - q_open) else lo)
-        closed = np.array(closed, dtype=float)
+            far_ends.append(hi if abs(hi - q_open) >= abs(lo - q_open) else lo)
+        closed = np.array(far_ends, dtype=float)
     elif closed.shape != (len(gripper_joints),):
         raise RobotModelError(
             f"robot model file {path}: custom numeric {_GRIPPER_CLOSED_NUMERIC!r} has"
@@ -536,7 +544,10 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
             )
         spec = RobotSpec(home_q=_readonly(home), **spec_kwargs)
     else:
-        spec = RobotSpec(home_q=_readonly(_default_home(m, arm_joints, lower, upper)), **spec_kwargs)
+        spec = RobotSpec(
+            home_q=_readonly(_default_home(m, arm_joints=arm_joints, lower=lower, upper=upper)),
+            **spec_kwargs,
+        )
         if spec.feeder_a is not None and spec.container_b is not None:
             target = 0.5 * (spec.feeder_a + spec.container_b) + [0.0, 0.0, 0.25]
             res = spec.inverse_kinematics(target, tool_x=(1.0, 0.0, 0.0))
@@ -546,7 +557,9 @@ def _build_spec(path: Path, m: mujoco.MjModel, ee_site: str) -> RobotSpec:
     return spec
 
 
-def _default_home(m, arm_joints, lower, upper) -> np.ndarray:
+def _default_home(
+    m: mujoco.MjModel, *, arm_joints: list[int], lower: np.ndarray, upper: np.ndarray
+) -> np.ndarray:
     """Without a custom home: qpos0, bent half-way towards a limit on every other joint."""
     q = np.array([m.qpos0[m.jnt_qposadr[j]] for j in arm_joints], dtype=float)
     q[1::2] += 0.5
