@@ -269,14 +269,16 @@ def test_yields_across_the_path_but_not_along_it() -> None:
     path fades with the yield time, the force along the path stays."""
     # (a tiny v_ref: full perpendicular projection at any speed, for the analytic check)
     prm = OperatorParams(start_delay_s=0.0, yield_speed_ref_m_per_s=1e-6, **QUIET)
+    C = A + np.array([0.3, 0.25, -0.2])  # a path along no axis
     straight = Task(
         [
-            Segment(via=[(A, QA), (B, QA)], duration_s=3.0),
-            Segment(via=[(B, QA), (A, QA)], duration_s=3.0),
+            Segment(via=[(A, QA), (C, QA)], duration_s=3.0),
+            Segment(via=[(C, QA), (A, QA)], duration_s=3.0),
         ]
     )
-    along = (B - A) / np.linalg.norm(B - A)
-    across = np.array([0.0, 0.0, 1.0])
+    along = (C - A) / np.linalg.norm(C - A)
+    across = np.cross(along, [0.3, -0.5, 0.8])
+    across /= np.linalg.norm(across)
     for direction, expect_yield in ((across, True), (along, False)):
         op = Operator(straight, prm, seed=0)
         op.step(0.0, A, QA, np.zeros(6))
@@ -299,6 +301,8 @@ def test_yields_across_the_path_but_not_along_it() -> None:
         else:
             for k in (1000, 1200, 1600):
                 assert f_at[k] == pytest.approx(-2.0, abs=1e-6)  # K_h * 1 cm, for good
+        # ... and the force stays on the line of the displacement
+        np.testing.assert_allclose(np.cross(w[:3], direction), 0.0, atol=1e-6)
 
 
 def test_rotation_yields_across_the_rotation_axis_but_not_along_it() -> None:
@@ -457,8 +461,15 @@ def test_repetitions_vary_with_the_seed_and_are_reproducible() -> None:
     # cycles differ from each other; nominal start untouched; noise of the nominal size
     assert np.abs(a1.plan(0, 1).positions - a1.plan(1, 1).positions).max() > 1e-4
     np.testing.assert_array_equal(pa.positions[0], task.segments[1].positions[0])
-    mids = np.array([Operator(task, seed=s).plan(1, 0).positions[1] - UP for s in range(300)])
-    assert np.std(mids) == pytest.approx(0.01, rel=0.15)
+    plans = [Operator(task, seed=s).plan(1, 0) for s in range(300)]
+    mids = np.array([pl.positions[1] - UP for pl in plans])
+    assert np.std(mids) == pytest.approx(0.01, rel=0.15)  # via_noise_m
+    ends = np.array([pl.positions[-1] - B for pl in plans])
+    assert np.std(ends) == pytest.approx(0.002, rel=0.15)  # end_noise_m
+    tilt = np.array([quat_to_rotvec(quat_mul(pl.quaternions[1], quat_conj(QUP))) for pl in plans])
+    assert np.std(tilt) == pytest.approx(0.03, rel=0.15)  # via_noise_rad
+    tilt_end = np.array([quat_to_rotvec(quat_mul(pl.quaternions[-1], quat_conj(QB))) for pl in plans])
+    assert np.std(tilt_end) == pytest.approx(0.01, rel=0.15)  # end_noise_rad
     durs = np.array([Operator(task, seed=s).plan(1, 0).duration_s for s in range(300)])
     assert np.std(np.log(durs / 3.0)) == pytest.approx(0.05, rel=0.15)
     dwells = np.array([Operator(task, seed=s).plan(1, 0).dwell_s for s in range(300)])
