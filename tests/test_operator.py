@@ -241,6 +241,11 @@ def test_rigid_robot_on_the_intended_trajectory_feels_no_force() -> None:
         if op.path is not None:  # the robot is exactly where the person intends it
             s = op.path.sample(t)
             p, q, v = np.array(s[:3]), np.array(s[3:7]), np.array(s[7:])
+            if k % 500 == 0:
+                ip = op.intended_pose(t)
+                assert ip is not None
+                np.testing.assert_allclose(ip[0], p, atol=1e-12)
+                np.testing.assert_allclose(ip[1], q, atol=1e-12)
         w, cue = op.step(t, p, q, v)
         cues += cue
         fmax = max(fmax, float(np.linalg.norm(w[:3])))
@@ -298,6 +303,9 @@ def test_yields_across_the_path_but_not_along_it() -> None:
                 expect = -(200.0 - 25.0 / 0.2) * 0.01 * math.exp(-(k - 1000) * 1e-3 / 0.2)
                 assert f_at[k] == pytest.approx(expect, abs=0.02)
             assert abs(f_at[1600]) < 0.05
+            # the hand target has moved onto the robot (across the path)
+            assert op.hand_target is not None
+            assert np.linalg.norm(op.hand_target[0] - p) < 1e-3
         else:
             for k in (1000, 1200, 1600):
                 assert f_at[k] == pytest.approx(-2.0, abs=1e-6)  # K_h * 1 cm, for good

@@ -51,14 +51,14 @@ Behaviour
   if the robot is not autonomous, and starts the next segment at once.
 * **Letting go.** Once ``autonomous`` has been true for ``let_go_after_s`` without a
   break, the person releases the grip (the wrench ramps to zero over ``release_time_s``,
-  no cues meanwhile) and stays off. The person also releases at once if, the robot
-  being autonomous, it moves away from the end point the person holds in the dwell
-  (faster than ``move_speed_m_per_s``, farther than ``pull_away_m``): an autonomous robot
-  starting the next segment on its own is not held back. (Translation only: a segment
-  that starts with a pure rotation waits for ``let_go_after_s``.) While off, the person keeps count of the robot's
-  progress by watching it: a segment has ended when the robot has moved and then comes to
-  rest (``rest_*``) within ``arrival_tol_*`` of that segment's nominal end pose (the
-  current and the next segment are checked).
+  no cues meanwhile) and stays off. The person also releases at once if, the robot being
+  autonomous, it moves away from the end point the person holds in the dwell (faster
+  than ``move_speed_m_per_s``, farther than ``pull_away_m``): an autonomous robot
+  starting the next segment on its own is not held back (translation only: a segment
+  that starts with a pure rotation waits for ``let_go_after_s``). While off, the person
+  keeps count of the robot's progress by watching it: a segment has ended when the robot
+  has moved and then comes to rest (``rest_*``) within ``arrival_tol_*`` of that
+  segment's nominal end pose (the current and the next segment are checked).
 * **Modification** (optional, :class:`Modification`): from cycle ``from_cycle`` on, a via
   pose is inserted in segment ``segment``. While the person still guides, they simply
   guide the modified path. If they have let go, then the first time the robot runs that
@@ -452,7 +452,8 @@ class Modification:
     ``(p, Q)``) inserted in segment ``segment`` before its via ``insert_at`` (1 ...
     len(via) - 1; default the middle, ``len(via) // 2``). ``grab_after_s``: if the robot
     is autonomous, the person grabs this long (s, in [0, 60]) after the robot starts moving
-    in that segment."""
+    in that segment. Checked against the task by :class:`Operator` (raising
+    :class:`OperatorParamError` naming the field)."""
 
     segment: int
     from_cycle: int
