@@ -6,7 +6,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyDict, PyTuple, PyType};
+use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyTuple, PyType};
 
 use progauto_core as core;
 use progauto_core::quaternion::Quat;
@@ -199,14 +199,154 @@ fn mat6(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Matrix6<
     Ok(m)
 }
 
+/// The type and a short repr of `obj`, for error messages.
+fn describe(obj: &Bound<'_, PyAny>) -> String {
+    let mut r = obj
+        .repr()
+        .map(|r| r.to_string())
+        .unwrap_or_else(|_| "?".into());
+    if r.chars().count() > 60 {
+        r = r.chars().take(57).collect::<String>() + "...";
+    }
+    format!("{} {r}", type_name(obj))
+}
+
+/// A real number: a Python float or int, or a numpy real scalar or 0-d array. Booleans,
+/// strings, complex numbers, None and arrays with dimensions are rejected.
 fn f64_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<f64> {
-    obj.extract::<f64>().map_err(|_| {
+    // Fast path (also numpy.float64, a float subclass): the step's dt arrives here.
+    if let Ok(f) = obj.cast::<PyFloat>() {
+        return Ok(f.value());
+    }
+    let bad = || {
         raise(
             py,
             "InvalidArgumentError",
-            format!("`{name}` must be a real number, got {}", type_name(obj)),
+            format!("`{name}` must be a real number, got {}", describe(obj)),
+        )
+    };
+    if obj.is_instance_of::<PyBool>() {
+        return Err(bad());
+    }
+    if obj.is_instance_of::<PyInt>() {
+        return obj.extract::<f64>().map_err(|_| bad());
+    }
+    let kind = obj
+        .getattr("dtype")
+        .and_then(|d| d.getattr("kind"))
+        .and_then(|k| k.extract::<String>());
+    let ndim = obj.getattr("ndim").and_then(|n| n.extract::<usize>());
+    match (kind, ndim) {
+        (Ok(k), Ok(0)) if matches!(k.as_str(), "i" | "u" | "f") => {
+            obj.extract::<f64>().map_err(|_| bad())
+        }
+        _ => Err(bad()),
+    }
+}
+
+/// A non-negative integer (Python int or numpy integer; not a bool, not a float).
+fn usize_arg(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+    let bad = || {
+        raise(
+            py,
+            "InvalidArgumentError",
+            format!(
+                "`{name}` must be a non-negative integer, got {}",
+                describe(obj)
+            ),
+        )
+    };
+    if obj.is_instance_of::<PyBool>() || obj.is_instance_of::<PyFloat>() {
+        return Err(bad());
+    }
+    obj.extract::<usize>().map_err(|_| bad())
+}
+
+// Argument converters for `#[pyo3(from_py_with = ...)]`: every bad value raises a
+// progauto error naming the argument, never PyO3's TypeError or OverflowError.
+
+fn dt_from_py(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    f64_arg(obj.py(), obj, "dt")
+}
+
+fn x_from_py(obj: &Bound<'_, PyAny>) -> PyResult<f64> {
+    f64_arg(obj.py(), obj, "x")
+}
+
+fn n_segments_from_py(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    usize_arg(obj.py(), obj, "n_segments")
+}
+
+fn index_from_py(obj: &Bound<'_, PyAny>) -> PyResult<usize> {
+    usize_arg(obj.py(), obj, "index")
+}
+
+fn gripper_from_py(obj: &Bound<'_, PyAny>) -> PyResult<bool> {
+    obj.extract::<bool>().map_err(|_| {
+        raise(
+            obj.py(),
+            "InvalidArgumentError",
+            format!("`gripper_closed` must be a bool, got {}", describe(obj)),
         )
     })
+}
+
+fn str_arg(obj: &Bound<'_, PyAny>, class: &str) -> PyResult<String> {
+    obj.extract::<String>().map_err(|_| {
+        raise(
+            obj.py(),
+            class,
+            format!("`text` must be a str, got {}", describe(obj)),
+        )
+    })
+}
+
+fn text_from_py(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    str_arg(obj, "InvalidArgumentError")
+}
+
+fn params_text_from_py(obj: &Bound<'_, PyAny>) -> PyResult<String> {
+    str_arg(obj, "ParameterError")
+}
+
+fn path_from_py(obj: &Bound<'_, PyAny>) -> PyResult<std::path::PathBuf> {
+    obj.extract::<std::path::PathBuf>().map_err(|_| {
+        raise(
+            obj.py(),
+            "InvalidArgumentError",
+            format!("`path` must be a str or os.PathLike, got {}", describe(obj)),
+        )
+    })
+}
+
+/// An optional real number (None means the default).
+fn opt_f64_arg(
+    py: Python<'_>,
+    obj: Option<&Bound<'_, PyAny>>,
+    name: &str,
+) -> PyResult<Option<f64>> {
+    match obj {
+        None => Ok(None),
+        Some(o) if o.is_none() => Ok(None),
+        Some(o) => f64_arg(py, o, name).map(Some),
+    }
+}
+
+/// Checks that every value of `values` is finite (the error names `argument`).
+fn check_finite_arg(py: Python<'_>, argument: &'static str, values: &[f64]) -> PyResult<()> {
+    for (index, &value) in values.iter().enumerate() {
+        if !value.is_finite() {
+            return Err(to_py(
+                py,
+                core::Error::NonFinite {
+                    argument,
+                    index,
+                    value,
+                },
+            ));
+        }
+    }
+    Ok(())
 }
 
 // ---------------------------------------------------------------- arrays out
@@ -1548,6 +1688,30 @@ impl PyController {
     #[getter]
     fn gripper_closed(&self) -> bool {
         self.inner.gripper_closed()
+    }
+
+    /// A finished segment waits for :meth:`fit_pending`.
+    #[getter]
+    fn has_pending_fit(&self) -> bool {
+        self.inner.last_output().fit_pending
+    }
+
+    /// Current segment index.
+    #[getter]
+    fn segment(&self) -> usize {
+        self.inner.last_output().segment
+    }
+
+    /// Task cycles completed since teaching started.
+    #[getter]
+    fn cycle(&self) -> usize {
+        self.inner.last_output().cycle
+    }
+
+    /// The robot moves by itself (mode Autonomous or Dwell): the light a person sees.
+    #[getter]
+    fn autonomous(&self) -> bool {
+        matches!(self.inner.mode(), Mode::Autonomous | Mode::Dwell)
     }
 
     /// Number of segments in the task cycle.

@@ -1,0 +1,295 @@
+"""The closed loop: MuJoCo plant, Pinocchio dynamics, the progauto controller and a
+simulated person, at 1 kHz.
+
+One cycle (``dt`` = the MJCF timestep, 1 ms)::
+
+    q, q_dot            <- plant (MuJoCo)
+    M, C, g, J, J_dot   <- Pinocchio at (q, q_dot), tool point LOCAL_WORLD_ALIGNED
+    p, Q, v             <- tool pose and twist (what the robot measures)
+    w_P, cue            <- operator.step(t, p, Q, v, autonomous)   (the person)
+    F_h                 <- wrist sensor: w_P + held load - payload tare (+ noise, filter)
+    tau                 <- controller.step_robot(...)  (core: Lambda_x, C_x, (30), J^T F + null space)
+    plant.step(tau + g, w_P)   gravity compensated; the person's wrench at the tool point
+
+The gripper follows the controller's command; at a grasp the payload tare is set the way
+a real robot's load data would be (:meth:`progauto.plant.Plant.tare`). A feeder places the
+next object on A when the previous one has been released.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Optional
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._core import Controller, Params
+from .dynamics import Dynamics
+from .errors import StateError
+from .operator import Modification, Operator, OperatorParams, Task
+from .plant import Plant
+from .record import SignalLog
+from .robot import RobotSpec, load_robot
+
+__all__ = ["SimConfig", "SimResult", "simulate"]
+
+_GRAVITY = np.array([0.0, 0.0, -9.81])
+#: Where objects taken out of the container are put (on the table, out of the way).
+_PARKING = np.array([0.2, -0.5, 0.021])
+
+
+@dataclass
+class SimConfig:
+    """Settings of one simulated teaching session.
+
+    params: controller parameters (the paper's by default).
+    operator: the simulated person's parameters.
+    seed: operator seed (path noise, timing) and sensor-noise seed.
+    duration_s: simulated time, s.
+    robot: MJCF path (default: the shipped LWR4+ scene) or a loaded RobotSpec.
+    ee_site: the tool-point site of the MJCF.
+    modification: optional modification imposed by the person.
+    force_noise_std_n / torque_noise_std_nm / filter_cutoff_hz: wrist sensor model.
+    gripper_closed_at_start: the gripper holds the first object at the start.
+    stop_after_autonomous_cycles: end the run this many full task cycles after autonomy
+        was entered (None: run for duration_s).
+    """
+
+    params: Params = field(default_factory=Params)
+    operator: OperatorParams = field(default_factory=OperatorParams)
+    seed: int = 0
+    duration_s: float = 60.0
+    robot: str | Path | RobotSpec | None = None
+    ee_site: str = "ee"
+    modification: Optional[Modification] = None
+    force_noise_std_n: float = 0.0
+    torque_noise_std_nm: float = 0.0
+    filter_cutoff_hz: Optional[float] = None
+    gripper_closed_at_start: bool = True
+    stop_after_autonomous_cycles: Optional[int] = None
+
+
+@dataclass
+class SimResult:
+    """Everything a run produced."""
+
+    log: SignalLog
+    robot_p: NDArray[np.float64]
+    robot_q: NDArray[np.float64]
+    robot_v: NDArray[np.float64]
+    person_wrench: NDArray[np.float64]
+    external_wrench: NDArray[np.float64]
+    operator_events: list[tuple[float, str, int, int]]
+    controller: Controller
+    spec: RobotSpec
+    dt: float
+    wall_time_s: float
+    fits: list[tuple[float, int]]
+    cue_errors: list[tuple[float, str]]
+
+    def arrays(self) -> dict[str, Any]:
+        """The log plus the robot's measured pose, twist and the wrenches, for ``log.npz``."""
+        n = len(self.log)
+        return {
+            "robot_p": self.robot_p[:n],
+            "robot_q": self.robot_q[:n],
+            "robot_v": self.robot_v[:n],
+            "person_wrench": self.person_wrench[:n],
+            "external_wrench": self.external_wrench[:n],
+        }
+
+
+def _initial_configuration(spec: RobotSpec, task: Task) -> NDArray[np.float64]:
+    """Joint configuration at the task's first via pose (tool pose by IK)."""
+    p0 = task.segments[0].positions[0]
+    q0 = task.segments[0].quaternions[0]
+    w, x, y, z = q0
+    # Tool axes from the quaternion.
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+    ik = spec.inverse_kinematics(p0, tool_z=r[:, 2], tool_x=r[:, 0], q_seed=spec.home_q)
+    if not ik.success:
+        from .robot import RobotModelError
+
+        raise RobotModelError(
+            f"{spec.path}: the task's start pose {np.round(p0, 4).tolist()} is not reachable "
+            f"(IK error {ik.position_error_m:.3g} m, {ik.angle_error_rad:.3g} rad)"
+        )
+    return np.asarray(ik.q, dtype=float)
+
+
+def simulate(
+    task: Task,
+    config: SimConfig,
+    *,
+    progress: bool | Callable[[int, int], None] = False,
+    description: str = "simulating",
+) -> SimResult:
+    """Runs one teaching session of ``task`` and returns the logs.
+
+    ``progress``: True for a tqdm progress bar, or a callable ``(done_steps, total)``.
+    """
+    import time
+
+    spec = config.robot if isinstance(config.robot, RobotSpec) else load_robot(config.robot, ee_site=config.ee_site)
+    dyn = Dynamics(spec)
+    plant = Plant(
+        spec,
+        force_noise_std_n=config.force_noise_std_n,
+        torque_noise_std_nm=config.torque_noise_std_nm,
+        filter_cutoff_hz=config.filter_cutoff_hz,
+        seed=config.seed,
+    )
+    q_start = _initial_configuration(spec, task)
+    plant.reset(q_start)
+    dt = float(plant.dt)
+    has_gripper = len(spec.gripper_joint_names) > 0 and len(plant.object_names) > 0
+    objects = list(plant.object_names)
+    feeder_slot = None
+    if has_gripper and config.gripper_closed_at_start:
+        # The first object is in the gripper at the start pose.
+        p_tool = plant.ee_position.copy()
+        plant.set_object_pose(objects[0], p_tool)
+        plant.close()
+        plant.tare()
+        feeder_slot = p_tool
+    op = Operator(task, params=config.operator, seed=config.seed, modification=config.modification)
+    ctrl = Controller(config.params)
+    n = spec.n_arm
+    steps = int(round(config.duration_s / dt))
+    log = SignalLog(capacity=steps + 1)
+    robot_p = np.zeros((steps + 1, 3))
+    robot_q = np.zeros((steps + 1, 4))
+    robot_v = np.zeros((steps + 1, 6))
+    person = np.zeros((steps + 1, 6))
+    external = np.zeros((steps + 1, 6))
+    tau = np.zeros(n)
+    w_person = np.zeros(6)
+    fits: list[tuple[float, int]] = []
+    cue_errors: list[tuple[float, str]] = []
+    bar = None
+    if progress is True:
+        from tqdm import tqdm
+
+        bar = tqdm(total=steps, desc=description, unit="step", unit_scale=True, leave=False, mininterval=0.5)
+    callback = progress if callable(progress) else None
+
+    # One step in Idle to tell the controller where the robot is, then start teaching.
+    terms = dyn.compute(plant.q, plant.qd)
+    ctrl.step_robot(dt, terms.p, terms.quat, np.zeros(6), terms.M, terms.C, terms.J, terms.Jdot, plant.qd, tau)
+    ctrl.start_teaching(len(task.segments), gripper_closed=bool(has_gripper and config.gripper_closed_at_start))
+    in_container: Optional[str] = None
+    parked = 0
+    autonomy_cycle: Optional[int] = None
+    t = 0.0
+    wall0 = time.perf_counter()
+    k_done = 0
+    for k in range(steps):
+        q = plant.q
+        qd = plant.qd
+        terms = dyn.compute(q, qd)
+        p = terms.p
+        quat = terms.quat
+        v = terms.J @ qd
+        _, cue = op.step(t, p, quat, v, autonomous=ctrl.autonomous, out=w_person)
+        f_h = plant.wrist_wrench(w_person)
+        ctrl.step_robot(dt, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau)
+        tau += terms.g
+        # External wrench on the robot (for the energy balance): the person's wrench and
+        # the held object's weight at the tool point.
+        external[k, :] = w_person
+        held = plant.held_object
+        if held is not None:
+            m_obj = plant.held_object_mass
+            c = plant.object_position(held)
+            f = m_obj * _GRAVITY
+            external[k, :3] += f
+            external[k, 3:] += np.cross(c - p, f)
+        plant.step(tau, w_person)
+        log.append(ctrl, t)
+        robot_p[k] = p
+        robot_q[k] = quat
+        robot_v[k] = v
+        person[k] = w_person
+        t += dt
+        k_done = k + 1
+        rec_closed = ctrl.gripper_closed
+        if has_gripper and rec_closed != plant.gripper_closed:
+            if rec_closed:
+                plant.close()
+                plant.tare()
+                # The container is emptied once the gripper is back at A: the object
+                # placed one segment earlier is taken out (placed objects do not pile up).
+                if in_container is not None:
+                    plant.set_object_pose(in_container, _PARKING + np.array([0.06 * parked, 0.0, 0.0]))
+                    parked = (parked + 1) % 4
+                    in_container = None
+            else:
+                released = plant.held_object
+                plant.open()
+                plant.tare()
+                in_container = released
+                # The feeder brings the next object to A.
+                if feeder_slot is not None and released is not None and len(objects) > 1:
+                    nxt = objects[(objects.index(released) + 1) % len(objects)]
+                    plant.set_object_pose(nxt, feeder_slot)
+        if cue:
+            try:
+                ctrl.cue()
+            except StateError as e:
+                cue_errors.append((t, str(e)))
+        if ctrl.has_pending_fit:
+            seg = ctrl.fit_pending()
+            if seg is not None:
+                fits.append((t, int(seg)))
+        if autonomy_cycle is None and ctrl.autonomous:
+            autonomy_cycle = ctrl.cycle
+        if (
+            config.stop_after_autonomous_cycles is not None
+            and autonomy_cycle is not None
+            and ctrl.cycle >= autonomy_cycle + config.stop_after_autonomous_cycles + 1
+        ):
+            break
+        if bar is not None and k % 1000 == 999:
+            bar.update(1000)
+        if callback is not None and k % 1000 == 999:
+            callback(k + 1, steps)
+    wall = time.perf_counter() - wall0
+    if bar is not None:
+        bar.close()
+    return SimResult(
+        log=log,
+        robot_p=robot_p[:k_done],
+        robot_q=robot_q[:k_done],
+        robot_v=robot_v[:k_done],
+        person_wrench=person[:k_done],
+        external_wrench=external[:k_done],
+        operator_events=list(op.events),
+        controller=ctrl,
+        spec=spec,
+        dt=dt,
+        wall_time_s=wall,
+        fits=fits,
+        cue_errors=cue_errors,
+    )
+
+
+def real_time_factor(result: SimResult) -> float:
+    """Simulated seconds per wall-clock second of :func:`simulate`'s loop."""
+    return len(result.log) * result.dt / max(result.wall_time_s, 1e-9)
+
+
+def rotation_angle(q_err_eps: NDArray[np.float64]) -> NDArray[np.float64]:
+    """theta_e = 2 asin |eps_e| for rows of eps_e."""
+    return 2.0 * np.arcsin(np.clip(np.linalg.norm(q_err_eps, axis=-1), 0.0, 1.0))
+
+
+_ = math
