@@ -57,7 +57,16 @@ def machine_info(extra_packages: Sequence[str] = ()) -> dict[str, Any]:
         "python_implementation": platform.python_implementation(),
         "packages": packages,
         "command": " ".join([Path(sys.executable).name, *sys.argv]),
+        "load_average_at_start": load_average(),
     }
+
+
+def load_average() -> list[float] | None:
+    """1, 5 and 15 minute load averages (other work on this machine skews the figures)."""
+    try:
+        return [round(v, 2) for v in os.getloadavg()]
+    except OSError:
+        return None
 
 
 def print_machine(info: dict[str, Any]) -> None:
@@ -66,6 +75,7 @@ def print_machine(info: dict[str, Any]) -> None:
     pk = ", ".join(f"{k} {v if v is not None else '(not installed)'}" for k, v in info["packages"].items())
     print(f"packages: {pk}")
     print(f"command : {info['command']}")
+    print(f"load    : {info['load_average_at_start']} (1/5/15 min) at start")
     print()
 
 
@@ -151,7 +161,7 @@ def machine_md(info: dict[str, Any]) -> str:
     pk = ", ".join(f"{k} {v}" for k, v in info["packages"].items())
     return (
         f"Machine: {info['cpu']}, {info['cores']} cores; Python {info['python']}; {pk}.\n"
-        f"Command: `{info['command']}`\n"
+        f"Command: `{info['command']}`; load average at start {info['load_average_at_start']}.\n"
     )
 
 
