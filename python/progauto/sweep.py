@@ -1,0 +1,152 @@
+"""Where the method works and where it does not: pick-and-place over operator seeds and
+over the operator's hand stiffness and yield time, with and without fixtures.
+
+``progauto sweep --seeds 10`` writes ``results.json`` and ``results.md`` (the tables the
+README shows): median, min and max over the seeds of every point, never one chosen seed.
+Runs are spread over the machine's cores (one process per run).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+__all__ = ["run_sweep", "summarise"]
+
+#: Hand stiffness (N/m) and yield time (s) grid of the sweep.
+STIFFNESS_N_PER_M = (100.0, 200.0, 300.0, 400.0)
+YIELD_TIME_S = (0.1, 0.2, 0.4)
+
+_KEYS = (
+    "demonstrations_to_autonomy",
+    "time_to_autonomy_s",
+    "human_effort_to_autonomy_Ns",
+    "human_effort_Ns",
+    "rms_tracking_error_m",
+    "rms_orientation_error_rad",
+    "final_position_error_m",
+    "energy_balance_max_J",
+    "peak_feedforward_N",
+    "peak_feedforward_Nm",
+    "tank_min_J",
+    "tank_max_J",
+    "real_time_factor",
+)
+
+
+def _one(job: tuple[bool, int, float, float, float]) -> dict[str, Any]:
+    from .operator import OperatorParams
+    from .scenarios import run_pick_and_place
+
+    fixtures, seed, k_h, t_y, duration = job
+    op = replace(OperatorParams(), hand_stiffness_N_per_m=k_h, yield_time_s=t_y)
+    m, _ = run_pick_and_place(fixtures=fixtures, seed=seed, duration_s=duration, operator=op)
+    return {"fixtures": fixtures, "seed": seed, "hand_stiffness": k_h, "yield_time": t_y, **{k: m.get(k) for k in _KEYS}}
+
+
+def summarise(rows: list[dict[str, Any]], key: str) -> dict[str, Any]:
+    """Median, min, max of ``key`` over rows; runs that never reached autonomy count as
+    'not reached' (reported as a count, not hidden in the median)."""
+    vals = [r[key] for r in rows if r.get(key) is not None]
+    out: dict[str, Any] = {"n": len(rows), "reached": len(vals)}
+    if vals:
+        out.update(median=float(np.median(vals)), min=float(np.min(vals)), max=float(np.max(vals)))
+    return out
+
+
+def _fmt(s: dict[str, Any], scale: float = 1.0, digits: int = 1) -> str:
+    if not s.get("reached"):
+        return f"none of {s['n']}"
+    txt = f"{s['median'] * scale:.{digits}f} [{s['min'] * scale:.{digits}f}, {s['max'] * scale:.{digits}f}]"
+    if s["reached"] < s["n"]:
+        txt += f" ({s['reached']}/{s['n']})"
+    return txt
+
+
+def run_sweep(
+    *,
+    out: Path,
+    seeds: int = 10,
+    duration_s: float = 70.0,
+    progress: bool = True,
+    workers: Optional[int] = None,
+) -> dict[str, Any]:
+    """Runs the sweep and writes ``results.json`` and ``results.md`` into ``out``."""
+    jobs: list[tuple[bool, int, float, float, float]] = []
+    for fixtures in (True, False):
+        for s in range(seeds):
+            jobs.append((fixtures, s, 200.0, 0.2, duration_s))
+    for k_h in STIFFNESS_N_PER_M:
+        for t_y in YIELD_TIME_S:
+            if (k_h, t_y) == (200.0, 0.2):
+                continue
+            for s in range(min(seeds, 3)):
+                jobs.append((True, s, k_h, t_y, duration_s))
+    rows: list[dict[str, Any]] = []
+    n_workers = workers or max(1, (os.cpu_count() or 1))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), desc="sweep", unit="run")
+    with ProcessPoolExecutor(max_workers=n_workers) as ex:
+        for r in ex.map(_one, jobs):
+            rows.append(r)
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
+    md = _tables(rows, seeds)
+    (out / "results.md").write_text(md)
+    print(md)
+    return {"rows": rows, "markdown": md}
+
+
+def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
+    nominal = [r for r in rows if r["hand_stiffness"] == 200.0 and r["yield_time"] == 0.2]
+    lines = [
+        f"Nominal operator (hand stiffness 200 N/m, yield time 0.2 s), {seeds} seeds: median [min, max]",
+        "",
+        "| metric | with fixtures | without fixtures |",
+        "|---|---|---|",
+    ]
+    spec = [
+        ("demonstrations to autonomy", "demonstrations_to_autonomy", 1.0, 0),
+        ("time to autonomy (s)", "time_to_autonomy_s", 1.0, 1),
+        ("human effort to autonomy (N s)", "human_effort_to_autonomy_Ns", 1.0, 0),
+        ("human effort, whole run (N s)", "human_effort_Ns", 1.0, 0),
+        ("RMS tracking error (mm)", "rms_tracking_error_m", 1000.0, 2),
+        ("RMS orientation error (mrad)", "rms_orientation_error_rad", 1000.0, 1),
+        ("robot's final position error after autonomy (mm)", "final_position_error_m", 1000.0, 2),
+        ("energy balance, sum of positive residuals (J)", "energy_balance_max_J", 1.0, 4),
+        ("peak feedforward force (N)", "peak_feedforward_N", 1.0, 1),
+        ("peak feedforward torque (N m)", "peak_feedforward_Nm", 1.0, 2),
+        ("tank level min (J)", "tank_min_J", 1.0, 3),
+        ("tank level max (J)", "tank_max_J", 1.0, 3),
+        ("simulated / wall time", "real_time_factor", 1.0, 1),
+    ]
+    for label, key, scale, digits in spec:
+        cells = [_fmt(summarise([r for r in nominal if r["fixtures"] == f], key), scale, digits) for f in (True, False)]
+        lines.append(f"| {label} | {cells[0]} | {cells[1]} |")
+    lines += [
+        "",
+        "Demonstrations to autonomy with fixtures over hand stiffness x yield time (median [min, max], seeds as noted; 'none' = not within the run):",
+        "",
+        "| hand stiffness (N/m) | " + " | ".join(f"yield {t:g} s" for t in YIELD_TIME_S) + " |",
+        "|---|" + "---|" * len(YIELD_TIME_S),
+    ]
+    for k_h in STIFFNESS_N_PER_M:
+        cells = []
+        for t_y in YIELD_TIME_S:
+            sel = [r for r in rows if r["fixtures"] and r["hand_stiffness"] == k_h and r["yield_time"] == t_y]
+            cells.append(_fmt(summarise(sel, "demonstrations_to_autonomy"), 1.0, 0))
+        lines.append(f"| {k_h:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
