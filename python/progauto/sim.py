@@ -185,7 +185,10 @@ def simulate(
     # One step in Idle to tell the controller where the robot is, then start teaching.
     terms = dyn.compute(plant.q, plant.qd)
     ctrl.step_robot(dt, terms.p, terms.quat, np.zeros(6), terms.M, terms.C, terms.J, terms.Jdot, plant.qd, tau)
-    ctrl.start_teaching(len(task.segments), gripper_closed=bool(has_gripper and config.gripper_closed_at_start))
+    # Teaching starts when the person starts the first demonstration (after the
+    # operator's start delay); until then the controller is Idle (free, damped).
+    t_teach = float(config.operator.start_delay_s)
+    teaching = False
     in_container: Optional[str] = None
     parked = 0
     autonomy_cycle: Optional[int] = None
@@ -193,6 +196,9 @@ def simulate(
     wall0 = time.perf_counter()
     k_done = 0
     for k in range(steps):
+        if not teaching and t >= t_teach - 1e-12:
+            ctrl.start_teaching(len(task.segments), gripper_closed=bool(has_gripper and config.gripper_closed_at_start))
+            teaching = True
         q = plant.q
         qd = plant.qd
         terms = dyn.compute(q, qd)
@@ -222,7 +228,7 @@ def simulate(
         t += dt
         k_done = k + 1
         rec_closed = ctrl.gripper_closed
-        if has_gripper and rec_closed != plant.gripper_closed:
+        if teaching and has_gripper and rec_closed != plant.gripper_closed:
             if rec_closed:
                 plant.close()
                 plant.tare()
