@@ -36,7 +36,6 @@ from .robot import RobotSpec, load_robot
 
 __all__ = ["SimConfig", "SimResult", "simulate"]
 
-_GRAVITY = np.array([0.0, 0.0, -9.81])
 #: Where objects taken out of the container are put (on the table, out of the way).
 _PARKING = np.array([0.2, -0.5, 0.021])
 
@@ -216,9 +215,12 @@ def simulate(
         if held is not None:
             m_obj = plant.held_object_mass
             c = plant.object_position(held)
-            f = m_obj * _GRAVITY
-            external[k, :3] += f
-            external[k, 3:] += np.cross(c - p, f)
+            fz = -9.81 * m_obj
+            rx, ry = float(c[0] - p[0]), float(c[1] - p[1])
+            # Weight [0, 0, fz] at c: torque (c - p) x f = [ry fz, -rx fz, 0].
+            external[k, 2] += fz
+            external[k, 3] += ry * fz
+            external[k, 4] -= rx * fz
         plant.step(tau, w_person)
         log.append(ctrl, t)
         robot_p[k] = p
