@@ -156,7 +156,7 @@ impl Default for Params {
             sync_weights: None,
             sync_law: SyncLaw::PhaseRate,
             max_speedup: 2.0,
-            max_phase_accel: 10.0,
+            max_phase_accel: 4.0,
             r_bar: 0.02,
             theta_bar: 10f64.to_radians(),
             k_vf: 0.1,
