@@ -1,0 +1,133 @@
+"""The closed loop (MuJoCo + Pinocchio + core + simulated person): outputs, metrics and
+clear errors before a run starts."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import progauto as pa
+from progauto import scenarios
+from progauto.robot import ARM6_XML, RobotModelError
+from progauto.sim import SimConfig, simulate
+
+METRIC_KEYS = [
+    "demonstrations_to_autonomy",
+    "time_to_autonomy_s",
+    "rms_tracking_error_m",
+    "max_tracking_error_m",
+    "rms_orientation_error_rad",
+    "human_effort_Ns",
+    "tank_min_J",
+    "tank_max_J",
+    "final_position_error_m",
+    "final_orientation_error_rad",
+    "energy_balance_max_J",
+    "peak_feedforward_N",
+    "peak_feedforward_Nm",
+]
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "progauto.cli", *args], capture_output=True, text=True, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[dict, Path]:
+    out = tmp_path_factory.mktemp("pp")
+    m, res = scenarios.run_pick_and_place(fixtures=True, seed=3, duration_s=14.0)
+    scenarios.write_run(res, m, out, figure=True, title="test")
+    return m, out
+
+
+def test_run_writes_metrics_log_and_figure(short_run: tuple[dict, Path]) -> None:
+    m, out = short_run
+    saved = json.loads((out / "metrics.json").read_text())
+    for k in METRIC_KEYS:
+        assert k in saved, k
+    log = np.load(out / "log.npz")
+    n = len(log["t"])
+    assert n == 14000
+    # Every signal of the step record, at 1 kHz.
+    for name, width in pa.SIGNALS:
+        arr = log[name]
+        assert arr.shape[0] == n, name
+        assert (arr.ndim == 1 and width == 1) or arr.shape[1] == width, name
+    assert np.allclose(np.diff(log["t"]), 0.001)
+    assert (out / "figure.png").stat().st_size > 10_000
+
+
+def test_short_run_is_passive_and_smooth(short_run: tuple[dict, Path]) -> None:
+    m, _ = short_run
+    # Issue bounds: energy residual at discretisation level, no feedforward spikes.
+    assert m["energy_balance_max_J"] <= 0.01, m["energy_balance_max_J"]
+    assert m["peak_feedforward_N"] < 20.0
+    assert m["peak_feedforward_Nm"] < 2.0
+    assert 0.0 <= m["tank_min_J"] <= m["tank_max_J"] <= pa.Params().x_bar
+    assert m["cue_errors"] == 0
+    # Guided after the first cycle: the DMP exists and the person stayed in the fixture.
+    assert m["fits"] >= 2
+    assert m["max_tracking_error_m"] < pa.Params().r_bar
+
+
+def test_energy_residuals_catch_an_unaccounted_wrench(short_run: tuple[dict, Path]) -> None:
+    """The energy metric can fail: leaving the person's wrench out of F_ext makes the
+    person's work look like energy created by the controller."""
+    from progauto.metrics import energy_residuals
+
+    m, res = scenarios.run_pick_and_place(fixtures=True, seed=3, duration_s=6.0)
+    r, keep = energy_residuals(res)
+    honest = float(np.clip(r[keep], 0, None).sum())
+    res.external_wrench[:] = 0.0
+    r2, keep2 = energy_residuals(res)
+    broken = float(np.clip(r2[keep2], 0, None).sum())
+    assert broken > 10 * max(honest, 1e-4), (honest, broken)
+
+
+def test_other_arm_loads_and_runs() -> None:
+    m, res = scenarios.run_pick_and_place(robot=str(ARM6_XML), duration_s=4.0)
+    assert res.spec.n_arm == 6
+    assert np.isfinite(res.robot_p).all()
+    assert m["energy_balance_max_J"] <= 0.01
+
+
+def test_cli_missing_robot_file_is_a_clear_error(tmp_path: Path) -> None:
+    r = _cli("run", "pick-and-place", "--robot", str(tmp_path / "nope.xml"), "--duration", "1", "--no-progress")
+    assert r.returncode == 2
+    assert "nope.xml" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_malformed_mjcf_is_a_clear_error(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body></mujoco>")
+    r = _cli("run", "pick-and-place", "--robot", str(bad), "--duration", "1", "--no-progress")
+    assert r.returncode == 2
+    assert "bad.xml" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_robot_without_site_is_a_clear_error() -> None:
+    r = _cli("run", "pick-and-place", "--robot", str(ARM6_XML), "--ee-site", "no_such_site", "--duration", "1", "--no-progress")
+    assert r.returncode == 2
+    assert "no_such_site" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_operator_parameter_out_of_range() -> None:
+    r = _cli("run", "pick-and-place", "--hand-stiffness", "-5", "--duration", "1", "--no-progress")
+    assert r.returncode == 2
+    assert "hand_stiffness" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_unreachable_task_is_rejected_before_the_run() -> None:
+    from progauto.operator import Segment, Task
+
+    far = np.array([3.0, 0.0, 0.3])
+    near = np.array([0.5, 0.0, 0.3])
+    q = scenarios.TOOL_DOWN
+    task = Task([Segment(via=[(far, q), (near, q)], duration_s=2.0), Segment(via=[(near, q), (far, q)], duration_s=2.0)])
+    with pytest.raises(RobotModelError, match="not reachable"):
+        simulate(task, SimConfig(duration_s=1.0))
