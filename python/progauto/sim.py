@@ -160,6 +160,7 @@ def simulate(
         plant.close()
         plant.tare()
         feeder_slot = p_tool
+    arm_dof = np.asarray(spec.arm_dof_adr, dtype=int)
     op = Operator(task, params=config.operator, seed=config.seed, modification=config.modification)
     ctrl = Controller(config.params)
     n = spec.n_arm
@@ -208,20 +209,18 @@ def simulate(
         f_h = plant.wrist_wrench(w_person)
         ctrl.step_robot(dt, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau)
         tau += terms.g
-        # External wrench on the robot (for the energy balance): the person's wrench and
-        # the held object's weight at the tool point.
-        external[k, :] = w_person
-        held = plant.held_object
-        if held is not None:
-            m_obj = plant.held_object_mass
-            c = plant.object_position(held)
-            fz = -9.81 * m_obj
-            rx, ry = float(c[0] - p[0]), float(c[1] - p[1])
-            # Weight [0, 0, fz] at c: torque (c - p) x f = [ry fz, -rx fz, 0].
-            external[k, 2] += fz
-            external[k, 3] += ry * fz
-            external[k, 4] -= rx * fz
         plant.step(tau, w_person)
+        # External wrench on the robot over this step (for the energy balance): the
+        # person's (applied at the tool point), plus every constraint force MuJoCo applied
+        # to the arm's joints (a held object's weight, inertia and contacts through the
+        # weld; joint limits), mapped to the task space with the dynamically consistent
+        # inverse, F = J_bar^T tau = Lambda J M^-1 tau.
+        external[k, :] = w_person
+        qc = plant.data.qfrc_constraint[arm_dof]
+        if qc.any():
+            minv_tau = np.linalg.solve(terms.M, qc)
+            lam = np.linalg.inv(terms.J @ np.linalg.solve(terms.M, terms.J.T))
+            external[k, :] += lam @ (terms.J @ minv_tau)
         log.append(ctrl, t)
         robot_p[k] = p
         robot_q[k] = quat
