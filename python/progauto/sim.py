@@ -26,7 +26,7 @@ from typing import Any, Callable, Optional
 import numpy as np
 from numpy.typing import NDArray
 
-from ._core import Controller, Params
+from ._core import Controller, Params, task_space
 from .dynamics import Dynamics
 from .errors import StateError
 from .operator import Modification, Operator, OperatorParams, Task
@@ -218,9 +218,8 @@ def simulate(
         external[k, :] = w_person
         qc = plant.data.qfrc_constraint[arm_dof]
         if qc.any():
-            minv_tau = np.linalg.solve(terms.M, qc)
-            lam = np.linalg.inv(terms.J @ np.linalg.solve(terms.M, terms.J.T))
-            external[k, :] += lam @ (terms.J @ minv_tau)
+            ts = task_space(terms.M, terms.C, terms.J, terms.Jdot, qd, config.params)
+            external[k, :] += ts.j_bar.T @ qc
         log.append(ctrl, t)
         robot_p[k] = p
         robot_q[k] = quat
