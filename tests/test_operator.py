@@ -272,8 +272,9 @@ def test_wrench_is_the_hand_impedance() -> None:
 def test_yields_across_the_path_but_not_along_it() -> None:
     """A robot held off the intended point while the person moves: the force across the
     path fades with the yield time, the force along the path stays."""
-    # (a tiny v_ref: full perpendicular projection at any speed, for the analytic check)
-    prm = OperatorParams(start_delay_s=0.0, yield_speed_ref_m_per_s=1e-6, **QUIET)
+    # (a tiny v_ref: full perpendicular projection at any speed, for the analytic check;
+    # the slow pace adaptation off: this is the fast yield alone, see test_pace_* below)
+    prm = OperatorParams(start_delay_s=0.0, yield_speed_ref_m_per_s=1e-6, pace_force_N=None, **QUIET)
     C = A + np.array([0.3, 0.25, -0.2])  # a path along no axis
     straight = Task(
         [
@@ -639,6 +640,16 @@ def test_step_writes_into_out_and_validates_its_inputs() -> None:
         ("push_force_N", True),
         ("push_timeout_s", 0.1),  # below push_rise_s
         ("arrival_tol_rad", 4.0),
+        ("pace_force_N", 0.0),
+        ("pace_force_N", -10.0),
+        ("pace_force_N", float("nan")),
+        ("pace_force_N", float("-inf")),
+        ("pace_time_s", 0.0),
+        ("pace_time_s", float("inf")),
+        ("pace_min", 0.0),
+        ("pace_min", 1.2),
+        ("pace_max", 0.9),
+        ("pace_max", None),
     ],
 )
 def test_invalid_params_raise_naming_the_field(field: str, value: object) -> None:
@@ -651,6 +662,12 @@ def test_invalid_params_raise_naming_the_field(field: str, value: object) -> Non
 def test_params_accept_the_bounds_and_ints() -> None:
     prm = OperatorParams(yield_gain=0, dwell_min_s=0.5, dwell_max_s=0.5, hand_stiffness_N_per_m=300)
     assert prm.hand_stiffness_N_per_m == 300.0 and isinstance(prm.hand_stiffness_N_per_m, float)
+    prm = OperatorParams(pace_force_N=5, pace_min=1, pace_max=1)
+    assert prm.pace_force_N == 5.0 and isinstance(prm.pace_force_N, float)
+    assert OperatorParams(pace_force_N=None).pace_force_N is None
+    assert OperatorParams(pace_force_N=math.inf).pace_force_N == math.inf
+    with pytest.raises(OperatorParamError, match=r"pace_force_N = 0.*or None"):
+        OperatorParams(pace_force_N=0)
 
 
 def test_invalid_task_segment_and_modification_raise() -> None:
@@ -675,3 +692,192 @@ def test_invalid_task_segment_and_modification_raise() -> None:
         Operator(task, modification=Modification(0, -1, (UP, QA)))
     with pytest.raises(OperatorParamError, match="seed"):
         Operator(task, seed=-1)
+
+
+# ------------------------------------------------------------------- pace adaptation
+
+C_STRAIGHT = A + np.array([0.3, 0.25, -0.2])  # a straight path along no axis
+U_STRAIGHT = (C_STRAIGHT - A) / np.linalg.norm(C_STRAIGHT - A)
+
+
+def straight_task(duration: float = 3.0) -> Task:
+    return Task(
+        [
+            Segment(via=[(A, QA), (C_STRAIGHT, QA)], duration_s=duration),
+            Segment(via=[(C_STRAIGHT, QA), (A, QA)], duration_s=duration),
+        ]
+    )
+
+
+def run_pulled(
+    op: Operator, offset_m: float, T: float, dt: float = 1e-3
+) -> Tuple[List[Tuple[float, float, float, np.ndarray]], List[float]]:
+    """A robot that stays `offset_m` ahead (> 0) of or behind (< 0) the person's intended
+    point along the straight path of segment 0, at the person's paced velocity: the
+    person feels K_h * offset_m along the path, nothing across it. Returns per step
+    (t, pace, path time, wrench) and the cue times."""
+    p, q, v = A + offset_m * U_STRAIGHT, QA.copy(), np.zeros(6)
+    log, cues = [], []
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        if op.path is not None and op.segment == 0:
+            # the path time this step will use (advanced at the pace during the motion)
+            s_prev = op.path_time
+            s = s_prev + (op.pace if s_prev < op.path.t1 else 1.0) * dt
+            smp = op.path.sample(s)
+            p = np.array(smp[:3]) + offset_m * U_STRAIGHT
+            q = np.array(smp[3:7])
+            v = op.pace * np.array(smp[7:])
+        w, cue = op.step(t, p, q, v)
+        if cue:
+            cues.append(t)
+        log.append((t, op.pace, op.path_time, w.copy()))
+    return log, cues
+
+
+def expected_motion_end(
+    length_m: float, duration_s: float, f_along: float, prm: OperatorParams, h: float = 1e-4
+) -> float:
+    """Wall-clock time (from the segment start) at which the path time reaches the end of
+    a straight rest-to-rest minimum-jerk motion (speed 30 u^2 (1 - u)^2 L / T), by
+    integrating ds/dt = r, dr/dt = (target(s) - r) / T_p independently (forward Euler,
+    a finer step than the operator's)."""
+    assert prm.pace_force_N is not None
+    pulled = min(max(1.0 + f_along / prm.pace_force_N, prm.pace_min), prm.pace_max)
+    s = t = 0.0
+    r = 1.0
+    while s < duration_s:
+        u = s / duration_s
+        speed = 30.0 * u * u * (1.0 - u) ** 2 * length_m / duration_s
+        target = pulled if speed > prm.yield_speed_ref_m_per_s else 1.0
+        s += r * h
+        r += (target - r) * h / prm.pace_time_s
+        t += h
+    return t
+
+
+@pytest.mark.parametrize("pull_N", [2.0, -2.0])
+def test_pace_follows_a_constant_pull_along_the_path(pull_N: float) -> None:
+    """Pulled forward with 2 N along the path the person speeds up and the segment's motion
+    ends earlier than planned; held back with 2 N it ends later (by the amount the pace
+    law gives); the dwell stays its wall-clock length and the pace is reset to 1 at the
+    next segment start."""
+    prm = OperatorParams(start_delay_s=0.0, pace_force_N=10.0, **QUIET)
+    op = Operator(straight_task(), prm, seed=0)
+    plan = op.plan(0, 0)
+    # the robot exerts pull_N on the hand along the path: it is K_h * offset ahead
+    log, cues = run_pulled(op, pull_N / prm.hand_stiffness_N_per_m, T=plan.duration_s + plan.dwell_s + 0.5)
+    ts = np.array([e[0] for e in log])
+    r = np.array([e[1] for e in log])
+    s = np.array([e[2] for e in log])
+    F = np.array([e[3][:3] for e in log])
+    in_motion = s < plan.duration_s
+    in_motion[0] = False  # the first step: the person's trajectory starts at the robot
+    # the person feels exactly pull_N along the path (the robot is where it should be)
+    np.testing.assert_allclose(F[in_motion] @ U_STRAIGHT, -pull_N, atol=1e-6)
+    np.testing.assert_allclose(np.cross(F[in_motion], U_STRAIGHT), 0.0, atol=1e-6)
+    # the motion ends (path time reaches the planned duration) earlier / later
+    k_end = int(np.argmax(s >= plan.duration_s))
+    t_end = ts[k_end]
+    # (the intended motion starts at the robot, offset from A: its length is shorter)
+    length = float(np.linalg.norm(C_STRAIGHT - (A + pull_N / prm.hand_stiffness_N_per_m * U_STRAIGHT)))
+    t_expect = expected_motion_end(length, plan.duration_s, pull_N, prm)
+    assert t_end == pytest.approx(t_expect, abs=5e-3)
+    shift = t_end - plan.duration_s
+    if pull_N > 0:
+        assert -0.6 < shift < -0.2 and r.max() > 1.1 and r.max() <= 1.2 + 1e-12
+    else:
+        assert 0.2 < shift < 0.8 and r.min() < 0.9 and r.min() >= 0.8 - 1e-12
+    # the dwell runs in wall-clock time: the cue comes dwell_s after the motion's end
+    assert cues and cues[0] == pytest.approx(t_end + plan.dwell_s, abs=1.5e-3)
+    # ... and the next segment starts at pace 1 and path time = wall time
+    k_next = int(np.searchsorted(ts, cues[0]))
+    assert op.segment == 1
+    assert log[k_next][1] == 1.0  # (the new intended motion starts at rest: target 1)
+    assert log[k_next][2] == ts[k_next]
+
+
+def test_pace_stays_within_its_bounds() -> None:
+    prm = OperatorParams(start_delay_s=0.0, pace_force_N=10.0, pace_time_s=0.1, **QUIET)
+    for pull_N, bound in ((20.0, prm.pace_max), (-20.0, prm.pace_min)):
+        op = Operator(straight_task(), prm, seed=0)
+        log, _ = run_pulled(op, pull_N / prm.hand_stiffness_N_per_m, T=2.5)
+        r = np.array([e[1] for e in log])
+        assert r.min() >= prm.pace_min and r.max() <= prm.pace_max
+        assert np.abs(r - bound).min() < 1e-3  # the clip is reached (target 3 or -1)
+
+
+def test_no_pace_change_without_a_felt_force_and_disabled_is_the_old_model() -> None:
+    """A robot that is exactly where the person intends it, at the intended velocity: no
+    force, the pace stays exactly 1, every segment ends at its planned time, and the
+    outputs are bit-identical to the operator without pace adaptation."""
+    task = pick_and_place()
+    runs = {}
+    for pf in (10.0, None):
+        op = Operator(task, OperatorParams(pace_force_N=pf), seed=3)
+        dt = 1e-3
+        p, q, v = A.copy(), QA.copy(), np.zeros(6)
+        ws, paces = [], []
+        for k in range(int(13.0 / dt)):
+            t = k * dt
+            if op.path is not None:
+                smp = op.path.sample(t)
+                p, q, v = np.array(smp[:3]), np.array(smp[3:7]), np.array(smp[7:])
+            w, _ = op.step(t, p, q, v)
+            ws.append(w.copy())
+            paces.append(op.pace)
+        runs[pf] = (np.array(ws), paces, list(op.events))
+    w_on, paces, events = runs[10.0]
+    assert set(paces) == {1.0}
+    np.testing.assert_array_equal(w_on, runs[None][0])
+    assert events == runs[None][2]
+    # segment ends at the planned times: start delay + duration + dwell, one after another
+    op = Operator(task, OperatorParams(), seed=3)
+    t_plan = OperatorParams().start_delay_s
+    cue_times = [e[0] for e in events if e[1] == "cue"]
+    assert len(cue_times) >= 3
+    for k, tc in enumerate(cue_times):
+        pl = op.plan(k // 2, k % 2)
+        t_plan += pl.duration_s + pl.dwell_s
+        assert tc == pytest.approx(t_plan, abs=1.5e-3 * (k + 1))
+        t_plan = tc
+
+
+def test_pace_adaptation_disabled_by_none_or_inf_is_identical() -> None:
+    """With a point-mass robot (real forces): pace_force_N=None and inf give the same run,
+    the pace stays 1 (None is the default); 10 N adapts."""
+    task = pick_and_place()
+    ws = {}
+    assert OperatorParams().pace_force_N is None
+    for pf in (None, math.inf, 10.0):
+        op = Operator(task, OperatorParams(pace_force_N=pf), seed=5)
+        ws[pf] = simulate(op, 6.0)[1]
+        if pf != 10.0:
+            assert op.pace == 1.0
+    np.testing.assert_array_equal(ws[None], ws[math.inf])
+    assert np.abs(ws[None] - ws[10.0]).max() > 1e-3
+
+
+def test_no_pace_adaptation_while_off_or_pushing() -> None:
+    """After letting go the pace is held (no felt force is applied to it)."""
+    prm = OperatorParams(start_delay_s=0.0, let_go_after_s=0.2, pace_force_N=10.0, **QUIET)
+    op = Operator(straight_task(), prm, seed=0)
+    # pulled forward (pace > 1), then the robot turns autonomous and the person lets go
+    off = 2.0 / prm.hand_stiffness_N_per_m
+    dt = 1e-3
+    r_at_off = None
+    for k in range(2500):
+        t = k * dt
+        assert op.path is not None or k == 0
+        if op.path is not None:
+            s = op.path_time + op.pace * dt
+            smp = op.path.sample(s)
+            p, q, v = np.array(smp[:3]) + off * U_STRAIGHT, np.array(smp[3:7]), op.pace * np.array(smp[7:])
+        else:
+            p, q, v = A + off * U_STRAIGHT, QA, np.zeros(6)
+        op.step(t, p, q, v, autonomous=t >= 1.5)
+        if op.mode == OFF:
+            if r_at_off is None:
+                r_at_off = op.pace
+            assert op.pace == r_at_off
+    assert r_at_off is not None and r_at_off > 1.05

@@ -45,7 +45,37 @@ Behaviour
   angular velocity (``yield_rate_ref_rad_per_s``). The hand target velocity is the
   intended velocity plus ``P dy/dt``. An operator that also yielded along the path would
   just follow the robot's timing and the DMP's synchronisation would never be exercised
-  (DESIGN.md, "Simulated operator").
+  (DESIGN.md, "Simulated operator"): this fast yield stays across the path only.
+* **Pace adaptation** (slow, along the path; ``pace_*`` parameters). The person's
+  progress along the intended trajectory runs at a pace ``r``: the trajectory is
+  evaluated at the path time ``s`` with ``ds/dt = r`` (``s`` in the path's own time
+  coordinates, equal to the wall-clock time when the segment starts), and ``r`` relaxes
+  with time constant ``pace_time_s`` toward
+  ``clip(1 + f_along / pace_force_N, pace_min, pace_max)``. ``f_along`` is the force the
+  robot exerts on the hand (minus the hand impedance's force on the robot) along the unit
+  intended velocity, while the intended speed exceeds ``yield_speed_ref_m_per_s``
+  (otherwise the target is 1): pulled forward the person speeds up, held back they slow
+  down. Only the hand impedance's force counts (not the blend-out of a modification
+  push, the person's own force), and only translation (a pure rotation keeps the
+  person's timing: its intended translational speed is below v_ref). The hand target
+  moves at the pace, ``v_h = r v_i`` (``omega_h = r omega_i``) plus the yield term
+  (:attr:`Operator.pace`, :attr:`Operator.path_time`). ``r`` is reset to 1 (and ``s`` to the wall-clock time) at each
+  segment start; the intended motion ends when ``s`` reaches the segment's last via time,
+  then the dwell runs in wall-clock time (the pace changes when the dwell starts and the
+  cue comes, not the dwell's length). No adaptation while releasing, pushing or off
+  (``r`` is held). Why: in the closed-loop simulation a person keeping their own timing
+  exactly, with 5 % duration variation between repetitions (``timing_std``), left along-
+  path errors of 4-8 mm inside the controller's 8 mm synchronisation deadband; as the
+  controller's stiffness level kappa rose, the robot held the learned timing more stiffly
+  (K = kappa * 2000 N/m), the person's force along the path grew (kappa * 2000 N/m * 4-8
+  mm), and the stiffness law (26) held kappa near 0.1: a person who never adapts their
+  pace can never hand the lead over, whereas in the paper the person follows the robot's
+  pace as kappa rises (with ``timing_std = 0`` the simulation reached autonomy). The
+  adaptation is slow (1 s against the 0.2 s yield) so that over short time scales the
+  person still keeps their own timing and synchronisation is exercised. With
+  ``pace_force_N=None`` (the default; see its documentation for why) or ``math.inf``,
+  ``r`` stays exactly 1 and the operator is exactly the previous model (bit-identical
+  ``step`` outputs).
 * **Cues.** When the intended trajectory has reached its last via point and the dwell has
   elapsed, the segment ends: the person gives a cue (``cue=True`` on exactly that step)
   if the robot is not autonomous, and starts the next segment at once.
@@ -89,9 +119,9 @@ this step. The first call starts the first segment ``start_delay_s`` later (hold
 robot still until then). Pass ``out=`` (a float64 array of shape (6,)) to have the wrench
 written there instead of a new array.
 
-Per-step cost: about 8-12 us while guiding (one small numpy dot for the intended
-trajectory, the rest in plain floats); each segment's trajectory is built once, when it
-starts (about 0.3 ms).
+Per-step cost: about 7-12 us while guiding (one small numpy dot for the intended
+trajectory, the rest in plain floats; the pace adaptation adds a few float operations);
+each segment's trajectory is built once, when it starts (about 0.3 ms).
 """
 
 from __future__ import annotations
@@ -281,8 +311,40 @@ class OperatorParams:
     """Pushing longer than this (s) without the robot leaving autonomy, the person gives up
     and lets go; range [push_rise_s, 60]. Nominal 2 s."""
 
+    pace_force_N: Optional[float] = None
+    """Along-path force (N) felt on the hand that changes the person's pace by 100 %
+    (pace target ``1 + f_along / pace_force_N``); range (0, inf], or None. None (the
+    default) or ``math.inf``: no pace adaptation, exactly the model without it.
+    Proposed value 10 N: 1 N felt along the path changes the pace by 10 %; a robot
+    holding the learned timing with kappa near 0.1 (200 N/m) against the person's 4-8 mm
+    timing error pushes 1-2 N along the path (the measurement in the module docstring),
+    a 10-20 % pace change, more than the 5 % timing variation (assumed, not measured on
+    people). Not the default: the felt force also contains the drag of moving the robot
+    (its inertia and damping: about 1.7-2 N along the path on average in the first, free
+    demonstration, where kappa = 0), which this law reads as being held back. In the
+    closed-loop pick-and-place with fixtures (seeds 0 and 1), 10 N slowed every
+    demonstration to a pace of 0.75-0.8 and autonomy was not reached in 70 s even with
+    ``timing_std = 0``, which reaches it without adaptation (5-6 demonstrations); 30 N
+    kept that case (6-7 demonstrations) and with ``timing_std = 0.05`` reached autonomy
+    for seed 0 (6 demonstrations; none without adaptation) but not for seed 1."""
+
+    pace_time_s: float = 1.0
+    """Time constant (s) with which the pace relaxes toward its target; range
+    [0.001, 100]. Nominal 1 s: much slower than the 0.2 s yield across the path, so that
+    at short time scales the person keeps their own timing (synchronisation is exercised)
+    and only over a segment or more follows the robot's pace (assumed; swept)."""
+
+    pace_min: float = 0.5
+    """Slowest pace (-), as a share of the person's own timing; range (0, 1]. Nominal
+    0.5: held back, a person at most halves their speed rather than stopping."""
+
+    pace_max: float = 1.5
+    """Fastest pace (-); range [1, 10]. Nominal 1.5: pulled forward, a person at most
+    goes 50 % faster than their own timing."""
+
     _RANGES = {
-        # name: (low, low_inclusive, high, high_inclusive)
+        # name: (low, low_inclusive, high, high_inclusive); a high of inf (inclusive)
+        # accepts inf; None is accepted for the names in _OPTIONAL.
         "hand_stiffness_N_per_m": (0.0, False, 5000.0, True),
         "hand_damping_Ns_per_m": (0.0, True, 500.0, True),
         "hand_rot_stiffness_Nm_per_rad": (0.0, True, 200.0, True),
@@ -311,12 +373,19 @@ class OperatorParams:
         "push_force_N": (0.0, False, 200.0, True),
         "push_rise_s": (0.0, False, 5.0, True),
         "push_timeout_s": ("push_rise_s", True, 60.0, True),
+        "pace_force_N": (0.0, False, _INF, True),
+        "pace_time_s": (0.001, True, 100.0, True),
+        "pace_min": (0.0, False, 1.0, True),
+        "pace_max": (1.0, True, 10.0, True),
     }
+    _OPTIONAL = frozenset({"pace_force_N"})
 
     def __post_init__(self) -> None:
         for f in fields(self):
             name = f.name
             value = getattr(self, name)
+            if value is None and name in self._OPTIONAL:
+                continue
             lo: Any
             lo, lo_inc, hi, hi_inc = self._RANGES[name]
             lo_name = None
@@ -325,12 +394,17 @@ class OperatorParams:
             ok = isinstance(value, (int, float)) and not isinstance(value, bool)
             if ok:
                 x = float(value)
-                ok = math.isfinite(x) and (x >= lo if lo_inc else x > lo) and (x <= hi if hi_inc else x < hi)
+                ok = (
+                    (math.isfinite(x) or (x == hi and hi_inc))
+                    and (x >= lo if lo_inc else x > lo)
+                    and (x <= hi if hi_inc else x < hi)
+                )
             if not ok:
                 lo_txt = f"{lo_name} = {lo!r}" if lo_name else repr(lo)
                 raise OperatorParamError(
                     f"OperatorParams.{name} = {value!r} is out of range: allowed "
                     f"{'[' if lo_inc else '('}{lo_txt}, {hi!r}{']' if hi_inc else ')'}"
+                    + (" or None" if name in self._OPTIONAL else "")
                 )
             setattr(self, name, float(value))
 
@@ -520,6 +594,8 @@ class Operator:
     path : the current intended :class:`~progauto.trajectory.MinJerkPath` (None before
         the first step).
     push_start_time : time (s) the modification push started, or None.
+    pace, path_time : the pace ``r`` and the path time ``s`` of the last step (pace
+        adaptation, see the module docstring).
     events : list of ``(t, kind, cycle, segment)`` with kind in ``"start"``,
         ``"cue"``, ``"segment_end"`` (a segment ended without a cue, the robot being
         autonomous), ``"release"``, ``"let_go"``, ``"robot_segment_end"`` (seen while
@@ -557,6 +633,11 @@ class Operator:
         self._gy = P.yield_gain
         self._vref2 = P.yield_speed_ref_m_per_s**2
         self._wref2 = P.yield_rate_ref_rad_per_s**2
+        pf = P.pace_force_N
+        self._pace_on = pf is not None and pf != _INF
+        self._inv_pace_F = 1.0 / pf if pf is not None and pf != _INF else 0.0
+        self._Tp = P.pace_time_s
+        self._pace_lo, self._pace_hi = P.pace_min, P.pace_max
         self._ends_p = [s.positions[-1].tolist() for s in task.segments]
         self._ends_q = [s.quaternions[-1].tolist() for s in task.segments]
         self._cos_arr = math.cos(0.5 * P.arrival_tol_rad)
@@ -574,6 +655,10 @@ class Operator:
         self._t_prev = -_INF
         self._alpha_dt = -1.0
         self._alpha = 0.0
+        self._alpha_p = 0.0
+        self._r = 1.0  # pace: ds/dt
+        self._lag = 0.0  # path time s minus wall-clock time t (s)
+        self._s_prev = -_INF  # path time of the previous step
         self._yp = (0.0, 0.0, 0.0)
         self._yr = (0.0, 0.0, 0.0)
         self._last: Optional[Tuple[Any, ...]] = None
@@ -609,12 +694,29 @@ class Operator:
     def holding(self) -> bool:
         return self._mode != OFF
 
+    @property
+    def pace(self) -> float:
+        """The person's current pace ``r`` (-): the rate of their progress along the intended
+        trajectory relative to their own timing (1 without pace adaptation); the next step
+        advances the path time at this rate."""
+        return self._r
+
+    @property
+    def path_time(self) -> float:
+        """The path time ``s`` (s, in the current path's time coordinates, as ``path.t0`` and
+        ``path.t1``) at which the intended trajectory was evaluated on the last step that
+        applied the impedance; equal to that step's ``t`` without pace adaptation. -inf
+        before it."""
+        return self._s_prev
+
     def intended_pose(self, t: float) -> Optional[Tuple[FloatArray, FloatArray]]:
-        """The intended pose (p, Q) of the current intended trajectory at ``t`` (held at its
-        ends outside its time span), without the yield offset; None before the first step."""
+        """The intended pose (p, Q) of the current intended trajectory at wall-clock time
+        ``t``, i.e. at path time ``t`` plus the current offset of the path time (0 without
+        pace adaptation; held at the path's ends outside its time span), without the yield
+        offset; None before the first step."""
         if self.path is None:
             return None
-        return self.path.pose(float(t))
+        return self.path.pose(float(t) + self._lag)
 
     @property
     def hand_target(self) -> Optional[Tuple[FloatArray, FloatArray]]:
@@ -736,7 +838,11 @@ class Operator:
         self._mod_pending = False
 
     def _set_path(self, path: MinJerkPath) -> None:
+        """A new intended trajectory starting now: path time = wall-clock time, pace 1."""
         self.path = path
+        self._r = 1.0
+        self._lag = 0.0
+        self._s_prev = -_INF
         self._sample = path.sample
         self._t_motion_end = path.t1
         self._end_p = path.positions[-1].tolist()
@@ -822,19 +928,25 @@ class Operator:
                 ux, uy, uz = self._push_dir
                 W = (f * ux, f * uy, f * uz, 0.0, 0.0, 0.0)
         if mode == GUIDING or mode == RELEASING:
+            # Path time: advanced at the pace r over the last step while the intended
+            # motion was not yet complete (the dwell runs in wall-clock time).
+            r = self._r
+            if r != 1.0 and self._s_prev < self._t_motion_end:
+                self._lag += (r - 1.0) * dt
+            s_now = t + self._lag
             if autonomous:
                 if self._auto_since is None:
                     self._auto_since = t
                 if mode == GUIDING and (
                     t - self._auto_since >= self.params.let_go_after_s
-                    or (t >= self._t_motion_end and self._pulled_away(px, py, pz, vx, vy, vz))
+                    or (s_now >= self._t_motion_end and self._pulled_away(px, py, pz, vx, vy, vz))
                 ):
                     self._mode = mode = RELEASING
                     self._release_t0 = t
                     self.events.append((t, "release", self._cycle, self._segment))
             else:
                 self._auto_since = None
-            if t >= self._t_next:
+            if s_now >= self._t_next:
                 if mode == GUIDING and not autonomous:
                     cue = True
                     self.events.append((t, "cue", self._cycle, self._segment))
@@ -842,7 +954,10 @@ class Operator:
                     self.events.append((t, "segment_end", self._cycle, self._segment))
                 self._next_segment()
                 self._start_segment(t, (px, py, pz), (qw, qx, qy, qz))
-            W = self._impedance(t, dt, px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)
+                s_now = t
+            W = self._impedance(
+                s_now, dt, mode == GUIDING, px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz
+            )
             if t < self._blend_end:
                 b = 1.0 - _smooth01((t - self._blend_t0) / (self._blend_end - self._blend_t0))
                 bF = self._blend_F
@@ -866,18 +981,23 @@ class Operator:
         return out, cue
 
     def _impedance(
-        self, t: float, dt: float,
+        self, s: float, dt: float, adapt: bool,
         px: float, py: float, pz: float, qw: float, qx: float, qy: float, qz: float,
         vx: float, vy: float, vz: float, wx: float, wy: float, wz: float,
     ) -> Tuple[float, ...]:  # fmt: skip
-        S = self._sample(t)
+        """Hand impedance wrench with the intended trajectory at path time ``s``; with
+        ``adapt`` (guiding), the pace relaxes toward its target for the next step."""
+        S = self._sample(s)
+        self._s_prev = s
         pix, piy, piz, aw, ax, ay, az, vix, viy, viz, wix, wiy, wiz = S
         Ty = self._Ty
         g = self._gy
         if dt != self._alpha_dt:
             self._alpha_dt = dt
             self._alpha = -math.expm1(-dt / Ty)
+            self._alpha_p = -math.expm1(-dt / self._Tp)
         al = self._alpha
+        r = self._r  # the hand target moves along the path at the pace: v_h = r v_i + ...
 
         # --- translation: yield across the intended velocity
         ex, ey, ez = px - pix, py - piy, pz - piz
@@ -899,9 +1019,18 @@ class Operator:
         ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty  # dy/dt
         d = vix * ux + viy * uy + viz * uz
         K, D = self._K, self._D
-        Fx = K * (pix + ox - px) + D * (vix + (s2 * ux - vix * d) * den - vx)
-        Fy = K * (piy + oy - py) + D * (viy + (s2 * uy - viy * d) * den - vy)
-        Fz = K * (piz + oz - pz) + D * (viz + (s2 * uz - viz * d) * den - vz)
+        Fx = K * (pix + ox - px) + D * (r * vix + (s2 * ux - vix * d) * den - vx)
+        Fy = K * (piy + oy - py) + D * (r * viy + (s2 * uy - viy * d) * den - vy)
+        Fz = K * (piz + oz - pz) + D * (r * viz + (s2 * uz - viz * d) * den - vz)
+        if adapt and self._pace_on:
+            # Pace target from the force the robot exerts on the hand (-F) along the
+            # intended velocity (1 at intended speeds below v_ref).
+            if s2 > self._vref2:
+                rt = 1.0 - (Fx * vix + Fy * viy + Fz * viz) * self._inv_pace_F / math.sqrt(s2)
+                rt = self._pace_lo if rt < self._pace_lo else (self._pace_hi if rt > self._pace_hi else rt)
+            else:
+                rt = 1.0
+            self._r = r + self._alpha_p * (rt - r)
 
         # --- orientation: q_e = Q_i * Q^-1 (w >= 0), r_e = rotvec(q_e) = -(deviation)
         ew = aw * qw + ax * qx + ay * qy + az * qz
@@ -949,9 +1078,9 @@ class Operator:
         ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty
         d = wix * ux + wiy * uy + wiz * uz
         Kr, Dr = self._Kr, self._Dr
-        Tx = Kr * rx + Dr * (wix + (w2 * ux - wix * d) * rden - wx)
-        Ty_ = Kr * ry + Dr * (wiy + (w2 * uy - wiy * d) * rden - wy)
-        Tz = Kr * rz + Dr * (wiz + (w2 * uz - wiz * d) * rden - wz)
+        Tx = Kr * rx + Dr * (r * wix + (w2 * ux - wix * d) * rden - wx)
+        Ty_ = Kr * ry + Dr * (r * wiy + (w2 * uy - wiy * d) * rden - wy)
+        Tz = Kr * rz + Dr * (r * wiz + (w2 * uz - wiz * d) * rden - wz)
         self._last = (S, ox, oy, oz, Yx, Yy, Yz)
         return (Fx, Fy, Fz, Tx, Ty_, Tz)
 
