@@ -134,7 +134,7 @@ def time_each(fn: Callable[[], object], n: int) -> np.ndarray:
 def md_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     def cell(v: object) -> str:
         if isinstance(v, float):
-            return f"{v:.3g}" if abs(v) < 1e-2 or abs(v) >= 1e5 else f"{v:.2f}"
+            return f"{v:.3g}" if abs(v) < 1 or abs(v) >= 1e5 else f"{v:.2f}"
         return str(v)
 
     lines = ["| " + " | ".join(headers) + " |", "| " + " | ".join("---" for _ in headers) + " |"]
@@ -145,7 +145,7 @@ def md_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
 def text_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
     def cell(v: object) -> str:
         if isinstance(v, float):
-            return f"{v:.3g}" if abs(v) < 1e-2 or abs(v) >= 1e5 else f"{v:.2f}"
+            return f"{v:.3g}" if abs(v) < 1 or abs(v) >= 1e5 else f"{v:.2f}"
         return str(v)
 
     cells = [[cell(v) for v in r] for r in rows]

@@ -17,6 +17,8 @@ Timed calls:
 * ``step + rec.f_tau``: the same and the wrench read from it (one fresh array);
 * ``step_into``: writes F_tau into a caller-owned array;
 * ``step_into + record_into``: and every signal into a caller-owned row;
+* ``step_into, damping_update_period=10``: D (Cholesky, inverse, 6x6 eigendecomposition)
+  recomputed every 10 cycles instead of every cycle (or sooner if kappa moves by > 0.01);
 * ``step_robot (7 DoF)``: joint-space arrays of a 7-DoF arm (random SPD M, C, J, J_dot,
   q_dot, held fixed) mapped to the task space in the core, torque into ``tau_out``;
 * ``np.empty(6)``, ``np.array(list of 6)``: one fresh numpy array, for scale.
@@ -90,13 +92,14 @@ def main() -> None:
     print(f"timer overhead (empty perf_counter_ns interval, median): {overhead:.0f} ns, subtracted\n")
     pc = time.perf_counter_ns
 
-    def replay(body: Callable[[int], int]) -> np.ndarray:
+    def replay(body: Callable[[int], int], c: progauto.Controller | None = None) -> np.ndarray:
         """Runs ``body(k)`` (which returns the ns of its timed call) over n_calls, restarting
-        the session every ``steps`` calls outside the timed region."""
+        the session on ``c`` (default ``ctrl``) every ``steps`` calls outside the timed
+        region."""
         samples = np.empty(n_calls, dtype=np.int64)
         i = 0
         while i < n_calls:
-            sess.restart(ctrl)
+            sess.restart(c or ctrl)
             for k in range(min(steps, n_calls - i)):
                 samples[i] = body(k)
                 i += 1
@@ -120,6 +123,16 @@ def main() -> None:
         a, b, c, d = P[k], Q[k], V[k], F[k]
         t0 = pc()
         ctrl.step_into(dt, a, b, c, d, lam, c_x, out)
+        t1 = pc()
+        return t1 - t0
+
+    # The same with D recomputed every 10 cycles (or when kappa moves by > 0.01).
+    ctrl10 = progauto.Controller(sess.params.replace(damping_update_period=10))
+
+    def b_step_into_period10(k: int) -> int:
+        a, b, c, d = P[k], Q[k], V[k], F[k]
+        t0 = pc()
+        ctrl10.step_into(dt, a, b, c, d, lam, c_x, out)
         t1 = pc()
         return t1 - t0
 
@@ -153,6 +166,7 @@ def main() -> None:
         ("step + rec.f_tau", lambda: replay(b_step_read)),
         ("step_into", lambda: replay(b_step_into)),
         ("step_into + record_into", lambda: replay(b_step_into_record)),
+        ("step_into, damping_update_period=10", lambda: replay(b_step_into_period10, ctrl10)),
         ("step_robot (7 DoF)", lambda: replay(b_step_robot)),
         ("np.empty(6)", lambda: common.time_each(lambda: np.empty(6), n_calls)),
         ("np.array(list of 6)", lambda: common.time_each(lambda: np.array(six), n_calls)),

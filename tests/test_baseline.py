@@ -46,8 +46,8 @@ _POSITION_ONLY = [float(_M6[0])] * 3 + [0.0] * 3
 SESSIONS: dict[str, dict[str, Any]] = {
     # The person 15 % slower than taught: the DMP waits (xi < 0) and catches up.
     "slow_person": dict(push_at=None),
-    # 10 % faster: the phase rate reaches max_speedup.
-    "fast_person": dict(push_at=None, duration=1.8),
+    # 35 % faster than taught: the phase rate reaches max_speedup (2).
+    "fast_person": dict(push_at=None, duration=1.5),
     # Stiff (kappa ~0.5-0.7) with an almost empty tank: beta_r < 1, K and D active.
     "stiff_low_tank": dict(
         params=progauto.Params(kappa_0=0.6, x_t0=0.03), push_at=None, duration=2.0, offset=(0.0, 0.0, 0.002)
@@ -98,7 +98,7 @@ def check_exercised(name: str, s: session.Session) -> None:
     if name == "slow_person":
         assert tau.max() > 2.0 * tau_s  # a pause
     if name == "fast_person":
-        assert tau.min() < 0.51 * tau_s  # max_speedup = 2 reached
+        assert tau.min() < 1.001 * tau_s / s.params.max_speedup  # the speed-up bound reached
     if name.startswith("stiff_low_tank") or name == "push_stiff_low_tank":
         assert s.signal("beta_r").min() < 0.5
         assert s.signal("kappa").max() > 0.4
