@@ -3,7 +3,6 @@
 
 use nalgebra::{Matrix6, SMatrix, SVector, Vector3, Vector4, Vector6};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::PyTypeError;
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyTuple, PyType};
@@ -332,6 +331,23 @@ fn opt_f64_arg(
     }
 }
 
+/// The error for a call whose result overflowed although every input was finite.
+fn overflow(py: Python<'_>, call: &str, inputs: &str) -> PyErr {
+    raise(
+        py,
+        "NonFiniteError",
+        format!(
+            "`{call}` overflowed: its result is not finite (the inputs, {inputs}, are finite \
+             but too large)"
+        ),
+    )
+}
+
+/// True if every number in `parts` is finite.
+fn all_finite(parts: &[&[f64]]) -> bool {
+    parts.iter().all(|s| s.iter().all(|v| v.is_finite()))
+}
+
 /// Checks that every value of `values` is finite (the error names `argument`).
 fn check_finite_arg(py: Python<'_>, argument: &'static str, values: &[f64]) -> PyResult<()> {
     for (index, &value) in values.iter().enumerate() {
@@ -370,14 +386,20 @@ fn arr2<'py>(
     PyArray2::from_vec2(py, &rows_v).expect("rectangular rows")
 }
 
-/// Writes `v` into a caller-owned float64 1-D array of the same length.
-fn write_out(py: Python<'_>, out: &Bound<'_, PyAny>, name: &str, v: &[f64]) -> PyResult<()> {
+/// Borrows a caller-owned output array for writing: a writable, contiguous float64 1-D
+/// array of length `n`. Checked before any state changes, so that a bad output array
+/// leaves the controller as it was.
+fn out_array<'py>(
+    py: Python<'py>,
+    out: &Bound<'py, PyAny>,
+    name: &str,
+    n: usize,
+) -> PyResult<numpy::PyReadwriteArray1<'py, f64>> {
     let arr = out.cast::<PyArray1<f64>>().map_err(|_| {
         shape_error(
             py,
             format!(
-                "`{name}` must be a writable float64 numpy array of shape ({},), got {}",
-                v.len(),
+                "`{name}` must be a writable float64 numpy array of shape ({n},), got {}",
                 type_name(out)
             ),
         )
@@ -389,20 +411,30 @@ fn write_out(py: Python<'_>, out: &Bound<'_, PyAny>, name: &str, v: &[f64]) -> P
             format!("`{name}` is not writable (read-only or borrowed)"),
         )
     })?;
-    let slice = rw
+    let len = rw
         .as_slice_mut()
-        .map_err(|_| shape_error(py, format!("`{name}` must be contiguous")))?;
-    if slice.len() != v.len() {
+        .map_err(|_| shape_error(py, format!("`{name}` must be contiguous")))?
+        .len();
+    if len != n {
         return Err(shape_error(
             py,
-            format!(
-                "`{name}` must have shape ({},), got ({},)",
-                v.len(),
-                slice.len()
-            ),
+            format!("`{name}` must have shape ({n},), got ({len},)"),
         ));
     }
-    slice.copy_from_slice(v);
+    Ok(rw)
+}
+
+/// Copies `v` into an array checked by [`out_array`].
+fn fill(rw: &mut numpy::PyReadwriteArray1<'_, f64>, v: &[f64]) {
+    if let Ok(slice) = rw.as_slice_mut() {
+        slice.copy_from_slice(v);
+    }
+}
+
+/// Writes `v` into a caller-owned float64 1-D array of the same length.
+fn write_out(py: Python<'_>, out: &Bound<'_, PyAny>, name: &str, v: &[f64]) -> PyResult<()> {
+    let mut rw = out_array(py, out, name, v.len())?;
+    fill(&mut rw, v);
     Ok(())
 }
 
@@ -425,19 +457,23 @@ fn params_from_json_value(py: Python<'_>, value: serde_json::Value) -> PyResult<
     Ok(p)
 }
 
-fn py_to_json(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyResult<serde_json::Value> {
-    let json = py.import("json")?;
-    let text: String = json
-        .call_method1("dumps", (obj,))
+/// A Python value as JSON (`Err` holds the reason, for a message naming the parameter).
+fn py_to_json(py: Python<'_>, obj: &Bound<'_, PyAny>) -> Result<serde_json::Value, String> {
+    let kwargs = PyDict::new(py);
+    let text: String = py
+        .import("json")
+        .and_then(|json| {
+            kwargs.set_item("allow_nan", false)?;
+            json.call_method("dumps", (obj,), Some(&kwargs))
+        })
+        .and_then(|t| t.extract())
         .map_err(|e| {
-            raise(
-                py,
-                "ParameterError",
-                format!("parameter values must be numbers, booleans, strings or lists: {e}"),
+            format!(
+                "must be a finite number, a bool, a string or a list of numbers ({})",
+                e.value(py)
             )
-        })?
-        .extract()?;
-    serde_json::from_str(&text).map_err(|e| raise(py, "ParameterError", e.to_string()))
+        })?;
+    serde_json::from_str(&text).map_err(|e| e.to_string())
 }
 
 fn json_to_py<'py>(py: Python<'py>, text: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -450,14 +486,21 @@ impl PyParams {
         base: &Params,
         kwargs: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Params> {
-        let mut value =
+        let base_value =
             serde_json::to_value(base).map_err(|e| raise(py, "ParameterError", e.to_string()))?;
+        let mut value = base_value.clone();
         if let Some(kw) = kwargs {
             let map = value
                 .as_object_mut()
                 .expect("Params serialises to an object");
             for (k, v) in kw.iter() {
-                let key: String = k.extract()?;
+                let key: String = k.extract().map_err(|_| {
+                    raise(
+                        py,
+                        "ParameterError",
+                        format!("parameter names must be strings, got {}", describe(&k)),
+                    )
+                })?;
                 if !map.contains_key(&key) {
                     let mut known: Vec<&String> = map.keys().collect();
                     known.sort();
@@ -474,31 +517,32 @@ impl PyParams {
                         ),
                     ));
                 }
-                if v.is_instance_of::<pyo3::types::PyBool>() && map[&key].is_number() {
-                    return Err(raise(
+                let bad = |why: &str| {
+                    raise(
                         py,
                         "ParameterError",
-                        format!("parameter `{key}` must be a number, got bool"),
-                    ));
+                        format!("parameter `{key}` = {} is invalid: {why}", describe(&v)),
+                    )
+                };
+                if v.is_instance_of::<PyBool>() && map[&key].is_number() {
+                    return Err(bad("must be a number, not a bool"));
                 }
-                let jv = py_to_json(py, &v)?;
-                if jv.is_number() && !v.extract::<f64>().map(f64::is_finite).unwrap_or(true) {
-                    return Err(raise(
-                        py,
-                        "ParameterError",
-                        format!("parameter `{key}` = {v} is invalid: must be finite"),
-                    ));
+                if let Ok(f) = v.cast::<PyFloat>() {
+                    if !f.value().is_finite() {
+                        return Err(bad("must be finite"));
+                    }
+                }
+                let jv = py_to_json(py, &v).map_err(|why| bad(&why))?;
+                // Type-check this field alone, so that the error names it.
+                let mut probe = base_value.clone();
+                probe[key.as_str()] = jv.clone();
+                if let Err(e) = serde_json::from_value::<Params>(probe) {
+                    return Err(bad(&e.to_string()));
                 }
                 map.insert(key, jv);
             }
         }
-        params_from_json_value(py, value).map_err(|e| {
-            if e.is_instance_of::<PyTypeError>(py) {
-                raise(py, "ParameterError", e.to_string())
-            } else {
-                e
-            }
-        })
+        params_from_json_value(py, value)
     }
 }
 
@@ -591,8 +635,11 @@ impl PyParams {
 
     /// Parses and validates JSON text.
     #[staticmethod]
-    fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
-        Params::from_json(text)
+    fn from_json(
+        py: Python<'_>,
+        #[pyo3(from_py_with = params_text_from_py)] text: String,
+    ) -> PyResult<Self> {
+        Params::from_json(&text)
             .map(|inner| Self { inner })
             .map_err(|e| match e {
                 core::Error::SkillFormat { reason } => raise(py, "ParameterError", reason),
@@ -741,6 +788,9 @@ impl PyDmp {
         let dmp = py
             .detach(|| CartesianDmp::fit(&prm, &tv, &ps, &qs))
             .map_err(|e| to_py(py, e))?;
+        if !dmp.weights.iter().flatten().all(|v| v.is_finite()) {
+            return Err(overflow(py, "fit", "t, positions"));
+        }
         let state =
             core::dmp::DmpState::at_rest(Vector3::from(dmp.start_p), Vector4::from(dmp.start_q));
         Ok(Self { dmp, state })
@@ -754,16 +804,21 @@ impl PyDmp {
         py: Python<'py>,
         p0: &Bound<'py, PyAny>,
         q0: &Bound<'py, PyAny>,
-        dt: f64,
-        duration: Option<f64>,
+        #[pyo3(from_py_with = dt_from_py)] dt: f64,
+        duration: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
         let p0 = vec3(py, p0, "p0")?;
         let q0 = vec4(py, q0, "q0")?;
-        let dur = duration.unwrap_or(self.dmp.tau_s);
+        let dur = opt_f64_arg(py, duration, "duration")?.unwrap_or(self.dmp.tau_s);
         let dmp = &self.dmp;
         let (ps, qs) = py
             .detach(|| dmp.rollout(&p0, &q0, dt, dur))
             .map_err(|e| to_py(py, e))?;
+        let finite = ps.iter().all(|v| v.iter().all(|x| x.is_finite()))
+            && qs.iter().all(|v| v.iter().all(|x| x.is_finite()));
+        if !finite {
+            return Err(overflow(py, "rollout", "p0"));
+        }
         let n = ps.len();
         let mut pflat = Vec::with_capacity(3 * n);
         let mut qflat = Vec::with_capacity(4 * n);
@@ -796,8 +851,8 @@ impl PyDmp {
     fn step<'py>(
         &mut self,
         py: Python<'py>,
-        dt: f64,
-        tau: Option<f64>,
+        #[pyo3(from_py_with = dt_from_py)] dt: f64,
+        tau: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<(
         Bound<'py, PyArray1<f64>>,
         Bound<'py, PyArray1<f64>>,
@@ -805,15 +860,35 @@ impl PyDmp {
         Bound<'py, PyArray1<f64>>,
     )> {
         core_check_dt(py, dt)?;
-        let tau = tau.unwrap_or(self.dmp.tau_s);
-        if !(tau.is_finite() && tau > 0.0) {
+        let tau = opt_f64_arg(py, tau, "tau")?.unwrap_or(self.dmp.tau_s);
+        // The controller never runs a DMP faster than `max_speedup` (<= 100) times tau_s.
+        let tau_min = self.dmp.tau_s / MAX_SPEEDUP;
+        if !(tau.is_finite() && tau >= tau_min) {
             return Err(raise(
                 py,
                 "InvalidArgumentError",
-                format!("`tau` must be finite and > 0, got {tau}"),
+                format!("`tau` must be finite and >= tau_s / {MAX_SPEEDUP} = {tau_min}, got {tau}"),
             ));
         }
+        let before = self.state;
         let r = self.dmp.step(&mut self.state, dt, 1.0 / tau, 0.0);
+        let st = &self.state;
+        let out = [
+            r.p.as_slice(),
+            r.q.as_slice(),
+            r.v.as_slice(),
+            r.a.as_slice(),
+        ];
+        let new = [
+            st.p.as_slice(),
+            st.z.as_slice(),
+            st.q.as_slice(),
+            st.w_s.as_slice(),
+        ];
+        if !(all_finite(&out) && all_finite(&new)) {
+            self.state = before;
+            return Err(overflow(py, "step", "the state set by reset(), tau"));
+        }
         Ok((
             arr1(py, r.p.as_slice()),
             arr1(py, r.q.as_slice()),
@@ -823,7 +898,11 @@ impl PyDmp {
     }
 
     /// Forcing terms ``[f_p; f_o](x)`` (6,) at phase ``x`` (gated, fixed scaling).
-    fn forcing<'py>(&self, py: Python<'py>, x: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    fn forcing<'py>(
+        &self,
+        py: Python<'py>,
+        #[pyo3(from_py_with = x_from_py)] x: f64,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
         if !(x.is_finite() && x >= 0.0) {
             return Err(raise(
                 py,
@@ -831,7 +910,11 @@ impl PyDmp {
                 format!("`x` must be finite and >= 0, got {x}"),
             ));
         }
-        Ok(arr1(py, self.dmp.forcing(x).as_slice()))
+        let f = self.dmp.forcing(x);
+        if !f.iter().all(|v| v.is_finite()) {
+            return Err(overflow(py, "forcing", "the DMP's weights"));
+        }
+        Ok(arr1(py, f.as_slice()))
     }
 
     /// Phase ``x`` of the integrator state.
@@ -891,8 +974,11 @@ impl PyDmp {
 
     /// A DMP from JSON text.
     #[staticmethod]
-    fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
-        let dmp: CartesianDmp = serde_json::from_str(text)
+    fn from_json(
+        py: Python<'_>,
+        #[pyo3(from_py_with = text_from_py)] text: String,
+    ) -> PyResult<Self> {
+        let dmp: CartesianDmp = serde_json::from_str(&text)
             .map_err(|e| raise(py, "SkillFileError", format!("skill file is invalid: {e}")))?;
         dmp.check().map_err(|e| to_py(py, e))?;
         let state =
@@ -915,6 +1001,9 @@ impl PyDmp {
         )
     }
 }
+
+/// Largest speed-up of a DMP (the upper limit of `Params.max_speedup`).
+const MAX_SPEEDUP: f64 = 100.0;
 
 fn core_check_dt(py: Python<'_>, dt: f64) -> PyResult<()> {
     if !(dt > 0.0 && dt <= 0.1) {
@@ -1286,8 +1375,20 @@ fn dof_of(py: Python<'_>, qd: &Bound<'_, PyAny>) -> PyResult<usize> {
     Ok(n)
 }
 
-fn wrap_ts<const N: usize>(ts: &core::taskspace::TaskSpace<N>) -> PyTaskSpace {
-    PyTaskSpace {
+fn wrap_ts<const N: usize>(
+    py: Python<'_>,
+    ts: &core::taskspace::TaskSpace<N>,
+) -> PyResult<PyTaskSpace> {
+    let finite = ts.lambda.iter().all(|v| v.is_finite())
+        && ts.c_x.iter().all(|v| v.is_finite())
+        && ts.j_bar.iter().all(|v| v.is_finite())
+        && ts.coupling.iter().all(|v| v.is_finite())
+        && ts.v.iter().all(|v| v.is_finite())
+        && ts.min_eigenvalue.is_finite();
+    if !finite {
+        return Err(overflow(py, "task_space", "M, C, J, J_dot, q_dot"));
+    }
+    Ok(PyTaskSpace {
         lambda: ts.lambda,
         c_x: ts.c_x,
         j_bar: ts.j_bar.as_slice().to_vec(),
@@ -1296,7 +1397,7 @@ fn wrap_ts<const N: usize>(ts: &core::taskspace::TaskSpace<N>) -> PyTaskSpace {
         v: ts.v,
         min_eigenvalue: ts.min_eigenvalue,
         singular: ts.singular,
-    }
+    })
 }
 
 /// Task-space mapping (28)-(29) from Pinocchio's ``M``, ``C``, ``J``, ``J_dot``
@@ -1318,13 +1419,13 @@ fn task_space(
             let x = read_joint::<6>(py, m, c, j, j_dot, q_dot)?;
             let ts = core::taskspace::task_space(&x.m, &x.c, &x.j, &x.jd, &x.qd, &p)
                 .map_err(|e| to_py(py, e))?;
-            Ok(wrap_ts(&ts))
+            wrap_ts(py, &ts)
         }
         _ => {
             let x = read_joint::<7>(py, m, c, j, j_dot, q_dot)?;
             let ts = core::taskspace::task_space(&x.m, &x.c, &x.j, &x.jd, &x.qd, &p)
                 .map_err(|e| to_py(py, e))?;
-            Ok(wrap_ts(&ts))
+            wrap_ts(py, &ts)
         }
     }
 }
@@ -1392,25 +1493,12 @@ impl PyController {
         };
         core::controller::check_measurement(dt, &m).map_err(|e| to_py(py, e))?;
         // Check the output array before the state changes.
-        let arr = tau_out.cast::<PyArray1<f64>>().map_err(|_| {
-            shape_error(
-                py,
-                format!(
-                    "`tau_out` must be a writable float64 numpy array of shape ({N},), got {}",
-                    type_name(tau_out)
-                ),
-            )
-        })?;
-        if arr.len() != N || !arr.is_contiguous() {
-            return Err(shape_error(
-                py,
-                format!("`tau_out` must be a contiguous float64 array of shape ({N},)"),
-            ));
-        }
+        let mut rw = out_array(py, tau_out, "tau_out", N)?;
         let out = *self.inner.step(dt, &m).map_err(|e| to_py(py, e))?;
         let tau = core::taskspace::joint_torque(&ts, &x.j, &out.f_tau, &x.qd, &prm);
         self.singular = ts.singular;
-        write_out(py, tau_out, "tau_out", tau.as_slice())
+        fill(&mut rw, tau.as_slice());
+        Ok(())
     }
 }
 
@@ -1434,7 +1522,7 @@ impl PyController {
     fn step(
         &mut self,
         py: Python<'_>,
-        dt: f64,
+        #[pyo3(from_py_with = dt_from_py)] dt: f64,
         p: &Bound<'_, PyAny>,
         q: &Bound<'_, PyAny>,
         v: &Bound<'_, PyAny>,
@@ -1457,7 +1545,7 @@ impl PyController {
     fn step_into(
         &mut self,
         py: Python<'_>,
-        dt: f64,
+        #[pyo3(from_py_with = dt_from_py)] dt: f64,
         p: &Bound<'_, PyAny>,
         q: &Bound<'_, PyAny>,
         v: &Bound<'_, PyAny>,
@@ -1467,25 +1555,13 @@ impl PyController {
         f_tau_out: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let m = self.measurement(py, p, q, v, f_h, lambda_x, c_x)?;
-        let arr = f_tau_out.cast::<PyArray1<f64>>().map_err(|_| {
-            shape_error(
-                py,
-                format!(
-                    "`f_tau_out` must be a writable float64 numpy array of shape (6,), got {}",
-                    type_name(f_tau_out)
-                ),
-            )
-        })?;
-        if arr.len() != 6 || !arr.is_contiguous() {
-            return Err(shape_error(
-                py,
-                "`f_tau_out` must be a contiguous float64 array of shape (6,)".into(),
-            ));
-        }
+        // Check the output array before the state changes.
+        let mut rw = out_array(py, f_tau_out, "f_tau_out", 6)?;
         self.run(py, dt, &m)?;
         self.singular = false;
         let f = self.inner.last_output().f_tau;
-        write_out(py, f_tau_out, "f_tau_out", f.as_slice())
+        fill(&mut rw, f.as_slice());
+        Ok(())
     }
 
     /// One cycle from joint-space dynamics (Pinocchio's arrays, 6 or 7 joints): the core
@@ -1495,7 +1571,7 @@ impl PyController {
     fn step_robot(
         &mut self,
         py: Python<'_>,
-        dt: f64,
+        #[pyo3(from_py_with = dt_from_py)] dt: f64,
         p: &Bound<'_, PyAny>,
         q: &Bound<'_, PyAny>,
         f_h: &Bound<'_, PyAny>,
@@ -1545,8 +1621,8 @@ impl PyController {
     fn start_teaching(
         &mut self,
         py: Python<'_>,
-        n_segments: usize,
-        gripper_closed: bool,
+        #[pyo3(from_py_with = n_segments_from_py)] n_segments: usize,
+        #[pyo3(from_py_with = gripper_from_py)] gripper_closed: bool,
     ) -> PyResult<()> {
         self.inner
             .start_teaching(n_segments, gripper_closed)
@@ -1608,13 +1684,21 @@ impl PyController {
     }
 
     /// Loads a skill from JSON text (only in Idle).
-    fn load_skill_json(&mut self, py: Python<'_>, text: &str) -> PyResult<()> {
-        let skill = core::Skill::from_json(text).map_err(|e| to_py(py, e))?;
+    fn load_skill_json(
+        &mut self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = text_from_py)] text: String,
+    ) -> PyResult<()> {
+        let skill = core::Skill::from_json(&text).map_err(|e| to_py(py, e))?;
         self.inner.load_skill(skill).map_err(|e| to_py(py, e))
     }
 
     /// Saves the learned skill to a JSON file at ``path``.
-    fn save_skill(&self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
+    fn save_skill(
+        &self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = path_from_py)] path: std::path::PathBuf,
+    ) -> PyResult<()> {
         std::fs::write(&path, self.inner.skill().to_json()).map_err(|e| {
             raise(
                 py,
@@ -1625,7 +1709,11 @@ impl PyController {
     }
 
     /// Loads a skill from a JSON file (only in Idle).
-    fn load_skill(&mut self, py: Python<'_>, path: std::path::PathBuf) -> PyResult<()> {
+    fn load_skill(
+        &mut self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = path_from_py)] path: std::path::PathBuf,
+    ) -> PyResult<()> {
         let text = std::fs::read_to_string(&path).map_err(|e| {
             raise(
                 py,
@@ -1638,7 +1726,11 @@ impl PyController {
     }
 
     /// The DMP of segment ``index``, or None if not fitted yet.
-    fn segment_dmp(&self, py: Python<'_>, index: usize) -> PyResult<Option<PyDmp>> {
+    fn segment_dmp(
+        &self,
+        py: Python<'_>,
+        #[pyo3(from_py_with = index_from_py)] index: usize,
+    ) -> PyResult<Option<PyDmp>> {
         let skill = self.inner.skill();
         let seg = skill.segments.get(index).ok_or_else(|| {
             to_py(
@@ -1758,19 +1850,61 @@ fn storage_rate<'py>(
     params: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let p = params_or_default(params, py)?;
+    let lambda = mat6(py, lambda_x, "lambda_x")?;
+    let c = mat6(py, c_x, "c_x")?;
+    let x_err = vec6(py, x_err, "x_err")?;
+    let q_e = vec4(py, q_e, "q_e")?;
+    let v_err = vec6(py, v_err, "v_err")?;
+    let kappa = f64_arg(py, kappa, "kappa")?;
+    let x_t = f64_arg(py, x_t, "x_t")?;
+    let f_h = vec6(py, f_h, "f_h")?;
+    let v_pd = vec6(py, v_pd, "v_pd")?;
+    let a_pd = vec6(py, a_pd, "a_pd")?;
+    // The same checks as the controller's measurement (finite, Lambda_x symmetric positive
+    // definite; the core names them `lambda`, `c_x`) and the state's invariants.
+    let m = Measurement {
+        p: Vector3::zeros(),
+        q: core::quaternion::identity(),
+        v: Vector6::zeros(),
+        f_h: Vector6::zeros(),
+        lambda,
+        c_x: c,
+    };
+    core::controller::check_measurement(1e-3, &m).map_err(|e| to_py(py, e))?;
+    check_finite_arg(py, "x_err", x_err.as_slice())?;
+    core::quaternion::check_unit("q_e", &q_e).map_err(|e| to_py(py, e))?;
+    check_finite_arg(py, "v_err", v_err.as_slice())?;
+    check_finite_arg(py, "f_h", f_h.as_slice())?;
+    check_finite_arg(py, "v_pd", v_pd.as_slice())?;
+    check_finite_arg(py, "a_pd", a_pd.as_slice())?;
+    check_finite_arg(py, "kappa", &[kappa])?;
+    check_finite_arg(py, "x_t", &[x_t])?;
+    if !(0.0..=1.0).contains(&kappa) {
+        return Err(raise(
+            py,
+            "InvalidArgumentError",
+            format!("`kappa` must be in [0, 1], got {kappa}"),
+        ));
+    }
+    if !(0.0..=p.x_bar).contains(&x_t) {
+        return Err(raise(
+            py,
+            "InvalidArgumentError",
+            format!("`x_t` must be in [0, x_bar = {}], got {x_t}", p.x_bar),
+        ));
+    }
     let r = core::passivity::storage_rate(
-        &p,
-        &mat6(py, lambda_x, "lambda_x")?,
-        &mat6(py, c_x, "c_x")?,
-        &vec6(py, x_err, "x_err")?,
-        &vec4(py, q_e, "q_e")?,
-        &vec6(py, v_err, "v_err")?,
-        f64_arg(py, kappa, "kappa")?,
-        f64_arg(py, x_t, "x_t")?,
-        &vec6(py, f_h, "f_h")?,
-        &vec6(py, v_pd, "v_pd")?,
-        &vec6(py, a_pd, "a_pd")?,
+        &p, &lambda, &c, &x_err, &q_e, &v_err, kappa, x_t, &f_h, &v_pd, &a_pd,
     );
+    let scalars = [r.storage, r.dv_dt, r.bound, r.kinetic];
+    let more = [r.potential, r.tank, r.beta_r];
+    if !all_finite(&[&scalars[..], &more[..], r.f_tau.as_slice()]) {
+        return Err(overflow(
+            py,
+            "storage_rate",
+            "lambda_x, c_x, x_err, v_err, f_h, v_pd, a_pd",
+        ));
+    }
     let d = PyDict::new(py);
     d.set_item("storage", r.storage)?;
     d.set_item("dv_dt", r.dv_dt)?;
