@@ -4,8 +4,8 @@ the core's ``Controller.step_into`` on the same replayed session.
 Usage: ``python benches/bench_baseline.py [--calls N]``
 
 The skill is taught on the point-mass plant of benches/_session.py and a guided session
-of 3000 cycles is recorded with the core in closed loop (person 15 % slower than taught, a
-4 mm offset, no push, default Params). Before anything is timed, the baseline replays the
+of 3000 cycles is recorded with the core in closed loop (person 25 % slower than taught, so
+the DMP waits for them; no push; default Params). Before anything is timed, the baseline replays the
 whole session free-running and must give the core's F_tau, kappa, x_t and tau at every
 step to 1e-9 relative (tests/test_baseline.py checks more sessions, step by step too).
 Then both are timed per call (``perf_counter_ns``, timer overhead subtracted, GC paused),
@@ -39,7 +39,7 @@ def main() -> None:
     info = common.machine_info()
     common.print_machine(info)
 
-    sess = session.record_guided(push_at=None)
+    sess = session.record_guided(push_at=None, duration=2.5, offset=(0.0, 0.0, 0.0))
     steps = len(sess.p)
     dt, lam, c_x = session.DT, sess.lam, sess.c_x
     P, Q, V, F = sess.p, sess.q, sess.v, sess.f_h
@@ -66,6 +66,9 @@ def main() -> None:
     if not agree:
         raise SystemExit("the baseline does not compute the core's step; not timing it")
 
+    kappa_before = np.concatenate(([sess.params.kappa_0], ref["kappa"][:-1]))
+    at_zero = float(np.mean(kappa_before <= 0.0))
+    print(f"{at_zero * 100:.0f} % of the cycles start at kappa = 0 (D = D_0 without decomposition, in both)")
     overhead = common.timer_overhead_ns()
     print(f"timer overhead: {overhead:.0f} ns, subtracted\n")
     pc = time.perf_counter_ns
@@ -119,10 +122,11 @@ def main() -> None:
         "benchmark": "baseline",
         "machine": info,
         "setup": {
-            "session": "guided, 3000 cycles at 1 kHz, point-mass plant, person 15 % slower, 4 mm offset, no push",
+            "session": "guided, 3000 cycles at 1 kHz, point-mass plant, person 25 % slower than taught, no push",
             "params": "Params() defaults (damping recomputed every cycle)",
             "timer_overhead_ns": overhead,
             "agreement_largest_relative_difference": worst,
+            "fraction_of_cycles_at_kappa_0": at_zero,
         },
         "results": results,
         "speedup": speedup,

@@ -171,11 +171,21 @@ def main() -> None:
         ("np.empty(6)", lambda: common.time_each(lambda: np.empty(6), n_calls)),
         ("np.array(list of 6)", lambda: common.time_each(lambda: np.array(six), n_calls)),
     ]
+    # kappa at the start of each cycle: at kappa = 0 the damping design returns D_0 without
+    # the decomposition, so those cycles are much cheaper; report them apart too.
+    kappa = sess.signal("kappa").ravel()
+    kappa_before = np.concatenate(([sess.params.kappa_0], kappa[:-1]))
+    stiff = (kappa_before > 0.0)[np.arange(n_calls) % steps]
     results: dict[str, dict[str, float]] = {}
     with common.GcPaused():
         replay(b_step_into)  # warm-up
         for name, run in cases:
-            results[name] = common.stats_us(run(), overhead)
+            samples = run()
+            results[name] = common.stats_us(samples, overhead)
+            # (Not for step_robot: its v = J q_dot is fixed, so its kappa history differs.)
+            if name in ("step", "step_into"):
+                results[f"  {name}, cycles with kappa > 0"] = common.stats_us(samples[stiff], overhead)
+                results[f"  {name}, cycles with kappa = 0"] = common.stats_us(samples[~stiff], overhead)
     # The two array cases include one lambda call each; report that as measured (an
     # upper bound of the array's cost).
 
@@ -186,13 +196,21 @@ def main() -> None:
     ]
     print(common.text_table(headers, rows))
     goals = {
-        name: {"median_us": results[name]["median_us"], "goal_us": GOAL_MEDIAN_US,
-               "met": results[name]["median_us"] <= GOAL_MEDIAN_US}
+        name: {
+            "median_us": results[name]["median_us"],
+            "median_us_kappa_positive": results.get(f"  {name}, cycles with kappa > 0", {}).get("median_us"),
+            "goal_us": GOAL_MEDIAN_US,
+            "met": results[name]["median_us"] <= GOAL_MEDIAN_US,
+        }
         for name in ("step", "step_into", "step_robot (7 DoF)")
     }
-    print()
+    print(f"\n{np.mean(~stiff) * 100:.0f} % of the session's cycles start at kappa = 0 (D = D_0, no decomposition)")
     for name, g in goals.items():
-        print(f"goal median <= {GOAL_MEDIAN_US:g} us: {name}: {g['median_us']:.2f} us -> {'met' if g['met'] else 'NOT met'}")
+        at_k = "" if g["median_us_kappa_positive"] is None else f" ({g['median_us_kappa_positive']:.2f} us at kappa > 0)"
+        print(
+            f"goal median <= {GOAL_MEDIAN_US:g} us: {name}: {g['median_us']:.2f} us over the session"
+            f"{at_k} -> {'met' if g['met'] else 'NOT met'}"
+        )
     print("(np.empty / np.array rows include one Python lambda call around the array)")
 
     data = {
@@ -204,6 +222,7 @@ def main() -> None:
             "timer_overhead_ns": overhead,
             "gc": "cyclic GC paused while timing",
             "replays": "controller restarted at the segment start every 3000 calls, outside the timing",
+            "fraction_of_cycles_at_kappa_0": float(np.mean(~stiff)),
         },
         "results": results,
         "goals": goals,
@@ -213,8 +232,14 @@ def main() -> None:
     md += common.md_table(headers, rows) + "\n\n"
     md += (
         f"Each call timed alone with `perf_counter_ns` ({overhead:.0f} ns timer overhead subtracted), "
-        "guided session replayed, GC paused. Goal: median <= 3 us per step: "
-        + "; ".join(f"{n} {g['median_us']:.2f} us ({'met' if g['met'] else 'not met'})" for n, g in goals.items())
+        f"guided session replayed, GC paused; {np.mean(~stiff) * 100:.0f} % of its cycles start at kappa = 0, "
+        "where D = D_0 needs no decomposition. Goal: median <= 3 us per step: "
+        + "; ".join(
+            f"{n} {g['median_us']:.2f} us"
+            + ("" if g["median_us_kappa_positive"] is None else f", {g['median_us_kappa_positive']:.2f} us at kappa > 0")
+            + f" ({'met' if g['met'] else 'not met'})"
+            for n, g in goals.items()
+        )
         + ".\n"
     )
     jp, mp = common.write_results("python_step", data, md)

@@ -44,8 +44,8 @@ _POSITION_ONLY = [float(_M6[0])] * 3 + [0.0] * 3
 
 #: name -> (keyword arguments of record_guided, what the session must exercise)
 SESSIONS: dict[str, dict[str, Any]] = {
-    # The person 15 % slower than taught: the DMP waits (xi < 0) and catches up.
-    "slow_person": dict(push_at=None),
+    # The person 25 % slower than taught: the DMP waits (xi < 0, tau up to ~3 tau_s).
+    "slow_person": dict(push_at=None, duration=2.5, offset=(0.0, 0.0, 0.0)),
     # 35 % faster than taught: the phase rate reaches max_speedup (2).
     "fast_person": dict(push_at=None, duration=1.5),
     # Stiff (kappa ~0.5-0.7) with an almost empty tank: beta_r < 1, K and D active.
