@@ -206,9 +206,9 @@ def main() -> None:
     }
     print(f"\n{np.mean(~stiff) * 100:.0f} % of the session's cycles start at kappa = 0 (D = D_0, no decomposition)")
     for name, g in goals.items():
-        at_k = "" if g["median_us_kappa_positive"] is None else f" ({g['median_us_kappa_positive']:.2f} us at kappa > 0)"
+        at_k = "" if g["median_us_kappa_positive"] is None else f" ({g['median_us_kappa_positive']:.3f} us at kappa > 0)"
         print(
-            f"goal median <= {GOAL_MEDIAN_US:g} us: {name}: {g['median_us']:.2f} us over the session"
+            f"goal median <= {GOAL_MEDIAN_US:g} us: {name}: {g['median_us']:.3f} us over the session"
             f"{at_k} -> {'met' if g['met'] else 'NOT met'}"
         )
     print("(np.empty / np.array rows include one Python lambda call around the array)")
