@@ -72,7 +72,9 @@ def load_average() -> list[float] | None:
 def print_machine(info: dict[str, Any]) -> None:
     print(f"machine : {info['cpu']}, {info['cores']} cores, {info['platform']}")
     print(f"python  : {info['python']} ({info['python_implementation']})")
-    pk = ", ".join(f"{k} {v if v is not None else '(not installed)'}" for k, v in info["packages"].items())
+    pk = ", ".join(
+        f"{k} {v if v is not None else '(not installed)'}" for k, v in info["packages"].items()
+    )
     print(f"packages: {pk}")
     print(f"command : {info['command']}")
     print(f"load    : {info['load_average_at_start']} (1/5/15 min) at start")
@@ -150,10 +152,18 @@ def text_table(headers: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
 
     cells = [[cell(v) for v in r] for r in rows]
     widths = [max(len(h), *(len(r[i]) for r in cells)) for i, h in enumerate(headers)]
-    out = ["  ".join(h.ljust(w) if i == 0 else h.rjust(w) for i, (h, w) in enumerate(zip(headers, widths)))]
+    out = [
+        "  ".join(
+            h.ljust(w) if i == 0 else h.rjust(w) for i, (h, w) in enumerate(zip(headers, widths))
+        )
+    ]
     out.append("  ".join("-" * w for w in widths))
     for r in cells:
-        out.append("  ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))))
+        out.append(
+            "  ".join(
+                c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(r, widths))
+            )
+        )
     return "\n".join(out)
 
 

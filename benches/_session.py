@@ -109,7 +109,9 @@ class Task:
     angle: float = math.radians(30.0)
     q0: np.ndarray = field(default_factory=lambda: q_exp(np.array([math.pi / 4, 0.0, 0.0])))
 
-    def pose(self, t: float, duration: float, offset: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def pose(
+        self, t: float, duration: float, offset: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Intended pose and twist at time t of a motion lasting ``duration`` s."""
         u = t / duration
         s = min_jerk(u)

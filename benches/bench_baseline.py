@@ -31,9 +31,15 @@ F_FLOOR = 1e-3  # N, floor of the wrench scale in the relative comparison
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--calls", type=int, default=30_000, help="timed calls of the baseline (default 30000)")
-    ap.add_argument("--core-calls", type=int, default=102_000, help="timed calls of the core (default 102000)")
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--calls", type=int, default=30_000, help="timed calls of the baseline (default 30000)"
+    )
+    ap.add_argument(
+        "--core-calls", type=int, default=102_000, help="timed calls of the core (default 102000)"
+    )
     args = ap.parse_args()
 
     info = common.machine_info()
@@ -52,9 +58,14 @@ def main() -> None:
     for k in range(steps):
         r = b.step(dt, P[k], Q[k], V[k], F[k], lam, c_x)
         worst["f_tau"] = max(
-            worst["f_tau"], float(np.max(np.abs(r.f_tau - ref_f[k])) / max(float(np.max(np.abs(ref_f[k]))), F_FLOOR))
+            worst["f_tau"],
+            float(
+                np.max(np.abs(r.f_tau - ref_f[k])) / max(float(np.max(np.abs(ref_f[k]))), F_FLOOR)
+            ),
         )
-        worst["kappa"] = max(worst["kappa"], abs(r.kappa - ref["kappa"][k]) / max(ref["kappa"][k], F_FLOOR))
+        worst["kappa"] = max(
+            worst["kappa"], abs(r.kappa - ref["kappa"][k]) / max(ref["kappa"][k], F_FLOOR)
+        )
         worst["x_t"] = max(worst["x_t"], abs(r.x_t - ref["x_t"][k]) / ref["x_t"][k])
         worst["tau"] = max(worst["tau"], abs(r.tau - ref["tau"][k]) / ref["tau"][k])
     agree = all(v <= RTOL for v in worst.values())
@@ -68,7 +79,9 @@ def main() -> None:
 
     kappa_before = np.concatenate(([sess.params.kappa_0], ref["kappa"][:-1]))
     at_zero = float(np.mean(kappa_before <= 0.0))
-    print(f"{at_zero * 100:.0f} % of the cycles start at kappa = 0 (D = D_0 without decomposition, in both)")
+    print(
+        f"{at_zero * 100:.0f} % of the cycles start at kappa = 0 (D = D_0 without decomposition, in both)"
+    )
     overhead = common.timer_overhead_ns()
     print(f"timer overhead: {overhead:.0f} ns, subtracted\n")
     pc = time.perf_counter_ns
@@ -112,11 +125,21 @@ def main() -> None:
         core = common.stats_us(time_core(args.core_calls), overhead)
     results = {"numpy baseline step": base, "progauto Controller.step_into": core}
     headers = ["call", "calls", "median us", "p99 us", "p99.9 us", "max us", "mean us"]
-    rows = [[n, r["n"], r["median_us"], r["p99_us"], r["p999_us"], r["max_us"], r["mean_us"]] for n, r in results.items()]
+    rows = [
+        [n, r["n"], r["median_us"], r["p99_us"], r["p999_us"], r["max_us"], r["mean_us"]]
+        for n, r in results.items()
+    ]
     print(common.text_table(headers, rows))
-    speedup = {"median": base["median_us"] / core["median_us"], "p99": base["p99_us"] / core["p99_us"]}
-    print(f"\nprogauto is {speedup['median']:.0f}x faster at the median, {speedup['p99']:.0f}x at p99")
-    print(f"a 1 kHz cycle is 1000 us: the baseline uses {base['median_us'] / 10:.1f} % of it at the median")
+    speedup = {
+        "median": base["median_us"] / core["median_us"],
+        "p99": base["p99_us"] / core["p99_us"],
+    }
+    print(
+        f"\nprogauto is {speedup['median']:.0f}x faster at the median, {speedup['p99']:.0f}x at p99"
+    )
+    print(
+        f"a 1 kHz cycle is 1000 us: the baseline uses {base['median_us'] / 10:.1f} % of it at the median"
+    )
 
     data = {
         "benchmark": "baseline",
@@ -132,7 +155,11 @@ def main() -> None:
         "speedup": speedup,
         "load_average_at_end": common.load_average(),
     }
-    md = "### NumPy baseline of the guided step (`benches/bench_baseline.py`)\n\n" + common.machine_md(info) + "\n"
+    md = (
+        "### NumPy baseline of the guided step (`benches/bench_baseline.py`)\n\n"
+        + common.machine_md(info)
+        + "\n"
+    )
     md += common.md_table(headers, rows) + "\n\n"
     md += (
         f"Same replayed guided session for both; before timing, the baseline reproduced the core's F_tau, kappa, "

@@ -75,7 +75,9 @@ def q_exp(v: np.ndarray) -> np.ndarray:
     return np.concatenate(([math.cos(n)], v * (math.sin(n) / n)))
 
 
-def demo(duration: float = DURATION, rate: float = RATE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def demo(
+    duration: float = DURATION, rate: float = RATE
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """dmp.rs ``tests::demo``: t (n,), p (n, 3), q (n, 4) [w, x, y, z]."""
     n = int(round(duration * rate)) + 1
     p0 = np.array([0.4, -0.25, 0.3])
@@ -97,7 +99,9 @@ def angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return 2.0 * np.arccos(np.clip(d, -1.0, 1.0))
 
 
-def accuracy(p: np.ndarray, q: np.ndarray | None, t_demo: np.ndarray, p_demo: np.ndarray, q_demo: np.ndarray) -> dict[str, float | None]:
+def accuracy(
+    p: np.ndarray, q: np.ndarray | None, t_demo: np.ndarray, p_demo: np.ndarray, q_demo: np.ndarray
+) -> dict[str, float | None]:
     """Errors of a rollout sampled at 1 kHz from t = 0 for at least DURATION + SETTLE s."""
     n = len(t_demo)
     k_end = n - 1
@@ -116,7 +120,9 @@ def accuracy(p: np.ndarray, q: np.ndarray | None, t_demo: np.ndarray, p_demo: np
         eo = angle_between(q[:n], q_demo)
         out["rms_rot_mrad"] = float(np.sqrt(np.mean(eo**2)) * 1e3)
         out["end_rot_mrad"] = float(angle_between(q[k_end : k_end + 1], q_demo[-1:])[0] * 1e3)
-        out["settled_rot_mrad"] = float(angle_between(q[k_settle : k_settle + 1], q_demo[-1:])[0] * 1e3)
+        out["settled_rot_mrad"] = float(
+            angle_between(q[k_settle : k_settle + 1], q_demo[-1:])[0] * 1e3
+        )
     return out
 
 
@@ -132,7 +138,9 @@ def median_seconds(fn: Callable[[], object], repeats: int) -> float:
 # ---------------------------------------------------------------- the libraries
 
 
-def bench_progauto(t: np.ndarray, p: np.ndarray, q: np.ndarray, n_kernels: int, overhead: float) -> dict[str, Any]:
+def bench_progauto(
+    t: np.ndarray, p: np.ndarray, q: np.ndarray, n_kernels: int, overhead: float
+) -> dict[str, Any]:
     params = progauto.Params()
     dmp = progauto.CartesianDmp.fit(t, p, q, params)
     fit_s = median_seconds(lambda: progauto.CartesianDmp.fit(t, p, q, params), 21)
@@ -178,7 +186,9 @@ def bench_progauto(t: np.ndarray, p: np.ndarray, q: np.ndarray, n_kernels: int, 
     }
 
 
-def bench_movement_primitives(t: np.ndarray, p: np.ndarray, q: np.ndarray, n_kernels: int, overhead: float) -> list[dict[str, Any]]:
+def bench_movement_primitives(
+    t: np.ndarray, p: np.ndarray, q: np.ndarray, n_kernels: int, overhead: float
+) -> list[dict[str, Any]]:
     try:
         import movement_primitives
         from movement_primitives.dmp import CartesianDMP
@@ -202,7 +212,10 @@ def bench_movement_primitives(t: np.ndarray, p: np.ndarray, q: np.ndarray, n_ker
     per = int(round(DURATION * RATE))
 
     variants: list[tuple[str, dict[str, Callable[..., Any]], int]] = []
-    if "rk4-cython" in mp_dmp.DMP_STEP_FUNCTIONS and "cython" in mp_cart.CARTESIAN_DMP_STEP_FUNCTIONS:
+    if (
+        "rk4-cython" in mp_dmp.DMP_STEP_FUNCTIONS
+        and "cython" in mp_cart.CARTESIAN_DMP_STEP_FUNCTIONS
+    ):
         variants.append(
             (
                 "step, shipped default (Cython dmp_fast: RK4 position, Euler quaternion)",
@@ -271,7 +284,9 @@ def bench_movement_primitives(t: np.ndarray, p: np.ndarray, q: np.ndarray, n_ker
     return out
 
 
-def bench_pydmps(t: np.ndarray, p: np.ndarray, q: np.ndarray, n_kernels: int, overhead: float) -> list[dict[str, Any]]:
+def bench_pydmps(
+    t: np.ndarray, p: np.ndarray, q: np.ndarray, n_kernels: int, overhead: float
+) -> list[dict[str, Any]]:
     try:
         import pydmps.dmp_discrete
     except ImportError as e:
@@ -342,7 +357,9 @@ def main() -> None:
     common.print_machine(info)
     t, p, q = demo()
     n_kernels = progauto.Params().n_kernels
-    print(f"demonstration: {len(t)} samples over {DURATION:g} s; {n_kernels} kernels each (progauto's default)")
+    print(
+        f"demonstration: {len(t)} samples over {DURATION:g} s; {n_kernels} kernels each (progauto's default)"
+    )
     print("note: movement_primitives evaluates its forcing term one step ahead (at the end of each")
     print("      integration step); it is compared as shipped.\n")
     overhead = common.timer_overhead_ns()
@@ -385,14 +402,25 @@ def main() -> None:
         ]
         for r in rows_data
     ]
-    print("times (fit: median of repeats; step: per call, timed individually; rollout: one batch call)")
+    print(
+        "times (fit: median of repeats; step: per call, timed individually; rollout: one batch call)"
+    )
     print(common.text_table(headers_t, rows_t))
-    print("\naccuracy of the step-by-step rollout against the demonstration (t in [0, 6] s; goal at 6 and 8 s)")
+    print(
+        "\naccuracy of the step-by-step rollout against the demonstration (t in [0, 6] s; goal at 6 and 8 s)"
+    )
     print(common.text_table(headers_a, rows_a))
 
     pa = rows_data[0]
     goals: dict[str, Any] = {}
-    mp_default = next((r for r in rows_data if r["library"].startswith("movement_primitives") and "default" in r["step_variant"]), None)
+    mp_default = next(
+        (
+            r
+            for r in rows_data
+            if r["library"].startswith("movement_primitives") and "default" in r["step_variant"]
+        ),
+        None,
+    )
     if mp_default is not None:
         step_x = mp_default["step"]["median_us"] / pa["step"]["median_us"]
         fit_x = mp_default["fit_s"] / pa["fit_s"]
@@ -401,14 +429,28 @@ def main() -> None:
             and pa["accuracy"]["rms_rot_mrad"] < mp_default["accuracy"]["rms_rot_mrad"]
         )
         goals = {
-            "step_speedup_vs_movement_primitives": {"value": step_x, "goal": GOAL_STEP_SPEEDUP, "met": step_x >= GOAL_STEP_SPEEDUP},
-            "fit_speedup_vs_movement_primitives": {"value": fit_x, "goal": GOAL_FIT_SPEEDUP, "met": fit_x >= GOAL_FIT_SPEEDUP},
+            "step_speedup_vs_movement_primitives": {
+                "value": step_x,
+                "goal": GOAL_STEP_SPEEDUP,
+                "met": step_x >= GOAL_STEP_SPEEDUP,
+            },
+            "fit_speedup_vs_movement_primitives": {
+                "value": fit_x,
+                "goal": GOAL_FIT_SPEEDUP,
+                "met": fit_x >= GOAL_FIT_SPEEDUP,
+            },
             "better_rms_accuracy_than_movement_primitives": {"met": better},
         }
         print()
-        print(f"goal step >= {GOAL_STEP_SPEEDUP:g}x faster than movement_primitives (shipped default step): {step_x:.1f}x -> {'met' if step_x >= GOAL_STEP_SPEEDUP else 'NOT met'}")
-        print(f"goal fit  >= {GOAL_FIT_SPEEDUP:g}x faster than movement_primitives: {fit_x:.0f}x -> {'met' if fit_x >= GOAL_FIT_SPEEDUP else 'NOT met'}")
-        print(f"goal better RMS position and orientation accuracy: {'met' if better else 'NOT met'}")
+        print(
+            f"goal step >= {GOAL_STEP_SPEEDUP:g}x faster than movement_primitives (shipped default step): {step_x:.1f}x -> {'met' if step_x >= GOAL_STEP_SPEEDUP else 'NOT met'}"
+        )
+        print(
+            f"goal fit  >= {GOAL_FIT_SPEEDUP:g}x faster than movement_primitives: {fit_x:.0f}x -> {'met' if fit_x >= GOAL_FIT_SPEEDUP else 'NOT met'}"
+        )
+        print(
+            f"goal better RMS position and orientation accuracy: {'met' if better else 'NOT met'}"
+        )
 
     data = {
         "benchmark": "peers",
@@ -424,7 +466,11 @@ def main() -> None:
         "goals": goals,
         "load_average_at_end": common.load_average(),
     }
-    md = "### progauto's DMP against peer libraries (`benches/bench_peers.py`)\n\n" + common.machine_md(info) + "\n"
+    md = (
+        "### progauto's DMP against peer libraries (`benches/bench_peers.py`)\n\n"
+        + common.machine_md(info)
+        + "\n"
+    )
     md += (
         f"Same 6 s, 1 kHz demonstration (dmp.rs `demo`), {n_kernels} kernels each. movement_primitives evaluates "
         "its forcing term one step ahead; compared as shipped. pydmps is position only.\n\n"

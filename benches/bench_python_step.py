@@ -62,8 +62,12 @@ def random_arm(seed: int = 3) -> dict[str, np.ndarray]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--calls", type=int, default=102_000, help="timed calls per case (default 102000)")
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "--calls", type=int, default=102_000, help="timed calls per case (default 102000)"
+    )
     args = ap.parse_args()
     n_calls = int(args.calls)
 
@@ -86,10 +90,14 @@ def main() -> None:
         ctrl.step_into(dt, P[k], Q[k], V[k], F[k], lam, c_x, out)
         if not np.array_equal(out, f_ref[k]):
             raise SystemExit(f"replay differs from the recorded session at step {k}")
-    print(f"setup: taught + recorded a guided session of {steps} cycles in {setup_s:.2f} s; replay exact")
+    print(
+        f"setup: taught + recorded a guided session of {steps} cycles in {setup_s:.2f} s; replay exact"
+    )
 
     overhead = common.timer_overhead_ns()
-    print(f"timer overhead (empty perf_counter_ns interval, median): {overhead:.0f} ns, subtracted\n")
+    print(
+        f"timer overhead (empty perf_counter_ns interval, median): {overhead:.0f} ns, subtracted\n"
+    )
     pc = time.perf_counter_ns
 
     def replay(body: Callable[[int], int], c: progauto.Controller | None = None) -> np.ndarray:
@@ -184,8 +192,12 @@ def main() -> None:
             results[name] = common.stats_us(samples, overhead)
             # (Not for step_robot: its v = J q_dot is fixed, so its kappa history differs.)
             if name in ("step", "step_into"):
-                results[f"  {name}, cycles with kappa > 0"] = common.stats_us(samples[stiff], overhead)
-                results[f"  {name}, cycles with kappa = 0"] = common.stats_us(samples[~stiff], overhead)
+                results[f"  {name}, cycles with kappa > 0"] = common.stats_us(
+                    samples[stiff], overhead
+                )
+                results[f"  {name}, cycles with kappa = 0"] = common.stats_us(
+                    samples[~stiff], overhead
+                )
     # The two array cases include one lambda call each; report that as measured (an
     # upper bound of the array's cost).
 
@@ -198,15 +210,23 @@ def main() -> None:
     goals = {
         name: {
             "median_us": results[name]["median_us"],
-            "median_us_kappa_positive": results.get(f"  {name}, cycles with kappa > 0", {}).get("median_us"),
+            "median_us_kappa_positive": results.get(f"  {name}, cycles with kappa > 0", {}).get(
+                "median_us"
+            ),
             "goal_us": GOAL_MEDIAN_US,
             "met": results[name]["median_us"] <= GOAL_MEDIAN_US,
         }
         for name in ("step", "step_into", "step_robot (7 DoF)")
     }
-    print(f"\n{np.mean(~stiff) * 100:.0f} % of the session's cycles start at kappa = 0 (D = D_0, no decomposition)")
+    print(
+        f"\n{np.mean(~stiff) * 100:.0f} % of the session's cycles start at kappa = 0 (D = D_0, no decomposition)"
+    )
     for name, g in goals.items():
-        at_k = "" if g["median_us_kappa_positive"] is None else f" ({g['median_us_kappa_positive']:.3f} us at kappa > 0)"
+        at_k = (
+            ""
+            if g["median_us_kappa_positive"] is None
+            else f" ({g['median_us_kappa_positive']:.3f} us at kappa > 0)"
+        )
         print(
             f"goal median <= {GOAL_MEDIAN_US:g} us: {name}: {g['median_us']:.3f} us over the session"
             f"{at_k} -> {'met' if g['met'] else 'NOT met'}"
@@ -228,7 +248,9 @@ def main() -> None:
         "goals": goals,
         "load_average_at_end": common.load_average(),
     }
-    md = "### Python step cost (`benches/bench_python_step.py`)\n\n" + common.machine_md(info) + "\n"
+    md = (
+        "### Python step cost (`benches/bench_python_step.py`)\n\n" + common.machine_md(info) + "\n"
+    )
     md += common.md_table(headers, rows) + "\n\n"
     md += (
         f"Each call timed alone with `perf_counter_ns` ({overhead:.0f} ns timer overhead subtracted), "
@@ -236,7 +258,11 @@ def main() -> None:
         "where D = D_0 needs no decomposition. Goal: median <= 3 us per step: "
         + "; ".join(
             f"{n} {g['median_us']:.2f} us"
-            + ("" if g["median_us_kappa_positive"] is None else f", {g['median_us_kappa_positive']:.2f} us at kappa > 0")
+            + (
+                ""
+                if g["median_us_kappa_positive"] is None
+                else f", {g['median_us_kappa_positive']:.2f} us at kappa > 0"
+            )
             + f" ({'met' if g['met'] else 'not met'})"
             for n, g in goals.items()
         )

@@ -41,7 +41,9 @@ GATE_WIDTH = 0.05
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     # np.cross costs several microseconds on 3-vectors; this is what one writes instead.
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -348,10 +350,14 @@ class NumpyGuidedController:
         dissipation = v_err @ d_v
 
         # 8. Tank (31) and kappa (25)-(26), explicit Euler, projected.
-        self.x_t = min(max(self.x_t + dt * self.tank_rate(self.x_t, dissipation, power), 0.0), P.x_bar)
+        self.x_t = min(
+            max(self.x_t + dt * self.tank_rate(self.x_t, dissipation, power), 0.0), P.x_bar
+        )
         force = np.linalg.norm(f_h[:3]) + P.gamma_1 * np.linalg.norm(f_h[3:])
         error = np.linalg.norm(x_err[:3]) + P.gamma_2 * np.linalg.norm(x_err[3:])
-        kappa_r = (self.kappa / P.f_r + P.f_min) * (1.0 - force**3 / P.lambda_2 - error / P.lambda_1)
+        kappa_r = (self.kappa / P.f_r + P.f_min) * (
+            1.0 - force**3 / P.lambda_2 - error / P.lambda_1
+        )
         if self.kappa <= 0.0:
             kappa_r = max(kappa_r, 0.0)
         elif self.kappa >= 1.0:

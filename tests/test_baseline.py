@@ -50,7 +50,10 @@ SESSIONS: dict[str, dict[str, Any]] = {
     "fast_person": dict(push_at=None, duration=1.5),
     # Stiff (kappa ~0.5-0.7) with an almost empty tank: beta_r < 1, K and D active.
     "stiff_low_tank": dict(
-        params=progauto.Params(kappa_0=0.6, x_t0=0.03), push_at=None, duration=2.0, offset=(0.0, 0.0, 0.002)
+        params=progauto.Params(kappa_0=0.6, x_t0=0.03),
+        push_at=None,
+        duration=2.0,
+        offset=(0.0, 0.0, 0.002),
     ),
     # Eq. (7) as printed, D recomputed every 10 cycles.
     "printed_law_period10": dict(
@@ -59,13 +62,17 @@ SESSIONS: dict[str, dict[str, Any]] = {
         duration=2.0,
     ),
     # kappa reaches 1 (Autonomous) and falls back below 0.8 (Guided).
-    "autonomy": dict(params=progauto.Params(kappa_0=0.95), push_at=None, duration=2.0, offset=(0.0, 0.0, 0.0)),
+    "autonomy": dict(
+        params=progauto.Params(kappa_0=0.95), push_at=None, duration=2.0, offset=(0.0, 0.0, 0.0)
+    ),
     # A 25 N push through the fixture (zeta up to ~19) that pauses the DMP.
     "push": dict(),
     "push_stiff_low_tank": dict(params=progauto.Params(kappa_0=0.5, x_t0=0.02)),
     # Fixtures off, position-only synchronisation, a much slower person (long pause).
     "no_fixture_position_only": dict(
-        params=progauto.Params(fixtures_enabled=False, sync_weights=_POSITION_ONLY), push_at=None, duration=2.6
+        params=progauto.Params(fixtures_enabled=False, sync_weights=_POSITION_ONLY),
+        push_at=None,
+        duration=2.6,
     ),
 }
 #: Sessions without a pause far outside the fixture: compared free-running.
@@ -74,7 +81,9 @@ FREE_RUNNING = ["slow_person", "fast_person", "stiff_low_tank", "printed_law_per
 
 @pytest.fixture(scope="module")
 def skill_json() -> str:
-    return session.teach(progauto.Params(), session.arm_like_lambda(), session.small_c_x(), session.Task())
+    return session.teach(
+        progauto.Params(), session.arm_like_lambda(), session.small_c_x(), session.Task()
+    )
 
 
 _CACHE: dict[str, session.Session] = {}
@@ -187,7 +196,13 @@ def test_kernels_and_forcing_match_the_core(skill_json: str) -> None:
     np.testing.assert_allclose(b.widths, stored["widths"], rtol=1e-13, atol=0)
     assert b.weights.shape == (s.params.n_kernels, 6)
     # Across the demonstrated phase, the gate (u in [1, 1.05]) and beyond.
-    for x in np.concatenate((np.linspace(1.0, 0.3, 200), np.exp(-np.linspace(1.0, 1.1, 50)), [1e-10, 1e-300])):
+    for x in np.concatenate(
+        (np.linspace(1.0, 0.3, 200), np.exp(-np.linspace(1.0, 1.1, 50)), [1e-10, 1e-300])
+    ):
         ref = np.asarray(s.dmp.forcing(float(x)))
         got = b.forcing(float(x))
-        assert np.max(np.abs(got - ref)) <= 1e-12 * max(float(np.max(np.abs(ref))), 1e-9), (x, got, ref)
+        assert np.max(np.abs(got - ref)) <= 1e-12 * max(float(np.max(np.abs(ref))), 1e-9), (
+            x,
+            got,
+            ref,
+        )
