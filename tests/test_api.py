@@ -1197,7 +1197,7 @@ def bad_quaternion(valid: F64) -> st.SearchStrategy[Bad]:
 
 def bad_spd(valid: F64, symmetry_checked: bool = True) -> st.SearchStrategy[Bad]:
     """Garbage for a symmetric positive definite matrix. ``symmetry_checked=False``: the
-    call symmetrises its input (a known core issue, see the xfail test below)."""
+    call does not check symmetry (none left: task_space now rejects an asymmetric M)."""
     n = valid.shape[0]
     not_spd = [-valid, np.zeros((n, n)), valid - 10 * np.eye(n) * np.abs(valid).max()]
     nonsym = valid.copy()
@@ -1545,9 +1545,9 @@ CALLS: dict[str, Call] = {
     ),
 }
 
-#: Calls whose accepted huge-but-finite input is known to give non-finite results; the
-#: core bug is pinned down by the strict xfail tests at the end of this file.
-KNOWN_OVERFLOW = {"Controller.step", "Controller.step_into", "Controller.step_robot"}
+#: Calls whose accepted huge-but-finite input may give non-finite results (none: the core
+#: bounds every measurement's magnitude, see MEASUREMENT_LIMITS in controller.rs).
+KNOWN_OVERFLOW: set[str] = set()
 
 
 def _controller(mode: str) -> Controller:
@@ -1731,14 +1731,9 @@ def test_params_garbage_raises_parameter_error(kwargs: dict[str, Any]) -> None:
     assert Params.from_json(p.to_json()) == p
 
 
-# ================================================================== known core bugs
+# ================================================================== formerly known core bugs (fixed)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core: Controller.step accepts a finite but huge "
-    "measurement and returns non-finite F_tau (check_measurement bounds nothing)",
-)
 @pytest.mark.parametrize("mode", ["Idle", "Guided"])
 def test_step_with_huge_finite_input_gives_finite_output_or_raises(mode: str) -> None:
     c = _controller(mode)
@@ -1749,11 +1744,6 @@ def test_step_with_huge_finite_input_gives_finite_output_or_raises(mode: str) ->
     assert np.isfinite(r.f_tau).all(), r.f_tau
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core: CartesianDmp::check (skill files) accepts "
-    "tau_s = 1e-300, whose rollout is not finite",
-)
 def test_dmp_from_json_rejects_what_it_cannot_integrate() -> None:
     d = json.loads(CartesianDmp.fit(DEMO_T, DEMO_P, DEMO_Q).to_json())
     d["tau_s"] = 1e-300
@@ -1765,11 +1755,6 @@ def test_dmp_from_json_rejects_what_it_cannot_integrate() -> None:
     assert np.isfinite(rp).all() and np.isfinite(rq).all()
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="core: task_space symmetrises M silently, so an "
-    "upper-triangular M (Pinocchio's crba fills only that) gives a wrong Lambda_x",
-)
 def test_task_space_rejects_a_non_symmetric_mass_matrix() -> None:
     m = ROBOT6["m"]
     upper = np.triu(m)  # what pin.crba leaves in data.M

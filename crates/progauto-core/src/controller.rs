@@ -337,15 +337,41 @@ fn check_spd(argument: &'static str, m: &Matrix6<f64>) -> Result<()> {
     Ok(())
 }
 
+/// Largest magnitudes accepted in a measurement: far beyond any robot (a position of
+/// 1 km, a speed of 1 km/s, a wrench of 1 MN, inertia entries of 1e9), small enough that
+/// no product inside the step can overflow to infinity.
+pub const MEASUREMENT_LIMITS: [(&str, f64); 5] = [
+    ("p", 1e3),
+    ("v", 1e3),
+    ("f_h", 1e6),
+    ("lambda", 1e9),
+    ("c_x", 1e9),
+];
+
+fn check_bounded(argument: &'static str, values: &[f64], limit: f64) -> Result<()> {
+    check_finite(argument, values)?;
+    for (index, &value) in values.iter().enumerate() {
+        if value.abs() > limit {
+            return Err(Error::OutOfRange {
+                argument,
+                index,
+                value,
+                limit,
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Checks a measurement without touching any state.
 pub fn check_measurement(dt: f64, m: &Measurement) -> Result<()> {
     check_dt(dt)?;
-    check_finite("p", m.p.as_slice())?;
+    check_bounded("p", m.p.as_slice(), MEASUREMENT_LIMITS[0].1)?;
     quat::check_unit("q", &m.q)?;
-    check_finite("v", m.v.as_slice())?;
-    check_finite("f_h", m.f_h.as_slice())?;
-    check_finite("lambda", m.lambda.as_slice())?;
-    check_finite("c_x", m.c_x.as_slice())?;
+    check_bounded("v", m.v.as_slice(), MEASUREMENT_LIMITS[1].1)?;
+    check_bounded("f_h", m.f_h.as_slice(), MEASUREMENT_LIMITS[2].1)?;
+    check_bounded("lambda", m.lambda.as_slice(), MEASUREMENT_LIMITS[3].1)?;
+    check_bounded("c_x", m.c_x.as_slice(), MEASUREMENT_LIMITS[4].1)?;
     check_spd("lambda", &m.lambda)?;
     Ok(())
 }
@@ -439,7 +465,7 @@ impl Controller {
     /// Sets the payload tare: a wrench subtracted from every measured `F_h` (e.g. a grasped
     /// load's weight, set at grasp as a real robot's payload setting would).
     pub fn set_payload_tare(&mut self, tare: &Vector6<f64>) -> Result<()> {
-        check_finite("tare", tare.as_slice())?;
+        check_bounded("tare", tare.as_slice(), MEASUREMENT_LIMITS[2].1)?;
         self.tare = *tare;
         Ok(())
     }

@@ -162,8 +162,14 @@ impl CartesianDmp {
     /// The window half-width, in kernels, outside of which kernels are negligible.
     fn window(overlap_hint: f64) -> usize {
         // psi at k spacings from the nearest centre is exp(-k^2 / (2 overlap^2)) relative to
-        // it: below 1e-12 for k > 7.5 overlap. One more for the uneven spacing.
-        (overlap_hint * 7.5).ceil() as usize + 1
+        // it: below 1e-12 for k > 7.5 overlap. One more for the uneven spacing. Bounded (and
+        // NaN-safe) so that a malformed DMP cannot overflow the index arithmetic.
+        let w = (overlap_hint * 7.5).ceil();
+        if w.is_finite() && w >= 0.0 {
+            (w as usize).min(MAX_KERNELS) + 1
+        } else {
+            MAX_KERNELS
+        }
     }
 
     fn overlap(&self) -> f64 {
@@ -297,11 +303,11 @@ impl CartesianDmp {
         crate::error::check_dt(dt)?;
         check_finite("p0", p0.as_slice())?;
         quat::check_unit("q0", q0)?;
-        if !(duration.is_finite() && duration >= 0.0 && duration / dt < 1e8) {
+        if !(duration.is_finite() && duration >= 0.0 && duration / dt <= 1e7) {
             return Err(Error::InvalidParameter {
                 name: "duration",
                 value: duration,
-                allowed: "finite, >= 0 and at most 1e8 steps",
+                allowed: "finite, >= 0 and at most 1e7 steps of dt",
             });
         }
         let steps = (duration / dt).round() as usize;
@@ -546,10 +552,38 @@ impl CartesianDmp {
                 ),
             });
         }
-        let scalars = [self.alpha_y, self.beta_y, self.alpha_x, self.tau_s];
-        if scalars.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        let ranges = [
+            ("alpha_y", self.alpha_y, 1e-6, 1e4),
+            ("beta_y", self.beta_y, 1e-6, 1e4),
+            ("alpha_x", self.alpha_x, 1e-6, 1e3),
+            ("tau_s", self.tau_s, 1e-3, 1e5),
+        ];
+        for (name, v, lo, hi) in ranges {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(Error::SkillFormat {
+                    reason: format!("a DMP's {name} = {v} is outside [{lo:e}, {hi:e}]"),
+                });
+            }
+        }
+        if self
+            .widths
+            .iter()
+            .any(|w| !(w.is_finite() && *w > 0.0 && *w < 1e12))
+        {
             return Err(Error::SkillFormat {
-                reason: "alpha_y, beta_y, alpha_x and tau_s must be finite and > 0".into(),
+                reason: "a DMP's kernel widths must be finite, > 0 and < 1e12".into(),
+            });
+        }
+        if self.centers.windows(2).any(|c| !(c[0] > c[1]))
+            || self.centers.iter().any(|c| !(*c > 0.0 && *c <= 1.0))
+        {
+            return Err(Error::SkillFormat {
+                reason: "a DMP's kernel centres must decrease strictly within (0, 1]".into(),
+            });
+        }
+        if self.weights.iter().flatten().any(|w| w.abs() > 1e9) {
+            return Err(Error::SkillFormat {
+                reason: "a DMP's weights exceed 1e9 in magnitude".into(),
             });
         }
         let all = self
@@ -566,9 +600,21 @@ impl CartesianDmp {
                 reason: "a DMP holds a non-finite number".into(),
             });
         }
-        if (Quat::from(self.goal_q).norm() - 1.0).abs() > 1e-6 {
+        if (Quat::from(self.goal_q).norm() - 1.0).abs() > 1e-6
+            || (Quat::from(self.start_q).norm() - 1.0).abs() > 1e-6
+        {
             return Err(Error::SkillFormat {
-                reason: "a DMP's goal orientation is not a unit quaternion".into(),
+                reason: "a DMP's goal or start orientation is not a unit quaternion".into(),
+            });
+        }
+        if self
+            .goal_p
+            .iter()
+            .chain(self.start_p.iter())
+            .any(|v| v.abs() > 1e3)
+        {
+            return Err(Error::SkillFormat {
+                reason: "a DMP's goal or start position is beyond 1 km".into(),
             });
         }
         Ok(())

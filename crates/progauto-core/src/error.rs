@@ -14,6 +14,14 @@ pub enum Error {
         index: usize,
         value: f64,
     },
+    /// A number beyond the magnitude a measurement can have.
+    #[error("`{argument}` must be within +-{limit:e}, got {value} at index {index}")]
+    OutOfRange {
+        argument: &'static str,
+        index: usize,
+        value: f64,
+        limit: f64,
+    },
     /// The time step is outside (0, 0.1] s.
     #[error("`dt` must be in (0, 0.1] s, got {dt}")]
     InvalidDt { dt: f64 },

@@ -404,7 +404,15 @@ impl Params {
 
     /// Parses and validates parameters from JSON (missing fields take their default).
     pub fn from_json(text: &str) -> Result<Self> {
-        let p: Params = serde_json::from_str(text).map_err(|e| Error::SkillFormat {
+        let v: serde_json::Value = serde_json::from_str(text).map_err(|e| Error::SkillFormat {
+            reason: format!("parameters JSON: {e}"),
+        })?;
+        if !v.is_object() {
+            return Err(Error::SkillFormat {
+                reason: "parameters JSON must be an object of named fields".into(),
+            });
+        }
+        let p: Params = serde_json::from_value(v).map_err(|e| Error::SkillFormat {
             reason: format!("parameters JSON: {e}"),
         })?;
         p.validate()?;
@@ -453,6 +461,11 @@ mod tests {
         let mut p = Params::default();
         p.k_vf = f64::NAN;
         assert!(p.validate().is_err());
+    }
+
+    #[test]
+    fn json_must_be_an_object() {
+        assert!(matches!(Params::from_json("[11.0, 3.0]"), Err(Error::SkillFormat { .. })));
     }
 
     #[test]

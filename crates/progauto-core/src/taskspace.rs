@@ -66,6 +66,16 @@ pub fn task_space<const N: usize>(
             expected: 6,
         });
     }
+    let scale = m.amax().max(1e-300);
+    let asym = (m - m.transpose()).amax();
+    if asym > 1e-9 * scale {
+        return Err(Error::NotSpd {
+            argument: "M",
+            reason: format!(
+                "not symmetric (largest |M - M^T| = {asym:e}; Pinocchio's crba fills only the upper triangle: symmetrise it first)"
+            ),
+        });
+    }
     let ms = (m + m.transpose()) * 0.5;
     let chol = ms.cholesky().ok_or_else(|| Error::NotSpd {
         argument: "M",
@@ -181,6 +191,13 @@ mod tests {
             task_space(&m, &z, &z, &z, &qd, &Params::default()),
             Err(Error::NotSpd { argument: "M", .. })
         ));
+        m[(2, 2)] = 1.0;
+        m[(0, 3)] = 0.5; // upper triangle only, as Pinocchio's crba leaves it
+        assert!(matches!(
+            task_space(&m, &z, &z, &z, &qd, &Params::default()),
+            Err(Error::NotSpd { argument: "M", .. })
+        ));
+        m[(0, 3)] = 0.0;
         m[(2, 2)] = f64::NAN;
         assert!(matches!(
             task_space(&m, &z, &z, &z, &qd, &Params::default()),

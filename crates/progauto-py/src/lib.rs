@@ -36,6 +36,7 @@ fn to_py(py: Python<'_>, e: core::Error) -> PyErr {
     use core::Error as E;
     let class = match &e {
         E::NonFinite { .. } => "NonFiniteError",
+        E::OutOfRange { .. } => "InvalidArgumentError",
         E::InvalidDt { .. } => "InvalidArgumentError",
         E::NonUnitQuaternion { .. } => "NonUnitQuaternionError",
         E::NotSpd { .. } => "NotPositiveDefiniteError",
