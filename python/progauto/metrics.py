@@ -45,7 +45,7 @@ def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
     are kept (no segment start or mode change between k and k+1)."""
     log = res.log
     mu_c = res.controller.params.mu_c
-    dt = res.dt
+    dt = res.step_dt[: len(res.log) - 1] if len(res.step_dt) else res.dt
     V = log["storage"]
     v_err = log["v_err"]
     diss = log["dissipation"]
@@ -60,6 +60,12 @@ def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
     keep = (mode[1:] == mode[:-1]) & (seg[1:] == seg[:-1]) & (cyc[1:] == cyc[:-1])
     # Idle steps carry no storage of (38).
     keep &= mode[:-1] != MODES.index("Idle")
+    # Cycles lost by a (simulated) link fault carry a stale record: not a step of (37).
+    if len(res.step_dt):
+        ran = np.ones(len(V), dtype=bool)
+        same = np.all(log.rows[1 : len(V)] == log.rows[: len(V) - 1], axis=1)
+        ran[1:] = ~same
+        keep &= ran[:-1] & ran[1:]
     return r, keep
 
 

@@ -26,7 +26,7 @@ from typing import Any, Callable, Optional
 import numpy as np
 from numpy.typing import NDArray
 
-from ._core import Controller, Params, task_space
+from ._core import Controller, Params
 from .dynamics import Dynamics
 from .errors import StateError
 from .operator import Modification, Operator, OperatorParams, Task
@@ -38,6 +38,39 @@ __all__ = ["SimConfig", "SimResult", "simulate"]
 
 #: Where objects taken out of the container are put (on the table, out of the way).
 _PARKING = np.array([0.2, -0.5, 0.021])
+
+
+@dataclass
+class Faults:
+    """Faults injected into the simulated loop (README, "Safety").
+
+    dropped_cycles: ``(t_start_s, n)`` pairs: from ``t_start_s`` on, ``n`` consecutive
+        control cycles are lost (at most 20, as a real robot link tolerates): the robot
+        repeats the last torque command and the controller runs again only afterwards,
+        with ``dt`` the whole elapsed time.
+    dt_jitter: each cycle lasts ``dt (1 + u)``, ``u`` uniform in ``[-dt_jitter, dt_jitter]``
+        (plant step and the controller's ``dt`` alike); at most 0.5.
+    wrench_spike: ``(t_s, force_n, duration_s)``: the wrench sensor reads an extra
+        ``force_n`` along +x for ``duration_s`` (a glitch or a knock).
+    stale_wrench: ``(t_s, duration_s)``: the wrench estimate freezes at its value at ``t_s``.
+    let_go_at_s: the person lets go (zero wrench) from this time on.
+    torque_limits: ``(max_torque (n,), max_rate (n,))`` applied by the controller to its
+        joint torques (gravity compensation added after), e.g. 1000 N m/s.
+    """
+
+    dropped_cycles: tuple[tuple[float, int], ...] = ()
+    dt_jitter: float = 0.0
+    wrench_spike: Optional[tuple[float, float, float]] = None
+    stale_wrench: Optional[tuple[float, float]] = None
+    let_go_at_s: Optional[float] = None
+    torque_limits: Optional[tuple[Any, Any]] = None
+
+    def __post_init__(self) -> None:
+        for t0, n in self.dropped_cycles:
+            if not (0 <= int(n) <= 20) or not math.isfinite(t0):
+                raise ValueError(f"Faults.dropped_cycles: ({t0}, {n}): n must be in [0, 20]")
+        if not (0.0 <= self.dt_jitter <= 0.5):
+            raise ValueError(f"Faults.dt_jitter = {self.dt_jitter}: allowed [0, 0.5]")
 
 
 @dataclass
@@ -69,6 +102,7 @@ class SimConfig:
     filter_cutoff_hz: Optional[float] = None
     gripper_closed_at_start: bool = True
     stop_after_autonomous_cycles: Optional[int] = None
+    faults: Faults = field(default_factory=Faults)
 
 
 @dataclass
@@ -88,6 +122,9 @@ class SimResult:
     wall_time_s: float
     fits: list[tuple[float, int]]
     cue_errors: list[tuple[float, str]]
+    joint_torque: NDArray[np.float64]
+    controller_torque: NDArray[np.float64]
+    step_dt: NDArray[np.float64]
 
     def arrays(self) -> dict[str, Any]:
         """The log plus the robot's measured pose, twist and the wrenches, for ``log.npz``."""
@@ -98,6 +135,8 @@ class SimResult:
             "robot_v": self.robot_v[:n],
             "person_wrench": self.person_wrench[:n],
             "external_wrench": self.external_wrench[:n],
+            "joint_torque": self.joint_torque[:n],
+            "step_dt": self.step_dt[:n],
         }
 
 
@@ -161,8 +200,19 @@ def simulate(
         plant.tare()
         feeder_slot = p_tool
     arm_dof = np.asarray(spec.arm_dof_adr, dtype=int)
+    faults = config.faults
+    drops = list(faults.dropped_cycles)
+    drop_left = 0
+    missed = 0.0
+    jitter = float(faults.dt_jitter)
+    rng = np.random.default_rng(config.seed + 7919)
+    stale: Optional[NDArray[np.float64]] = None
+    limits = faults.torque_limits is not None
+    external_clip = np.zeros(6)
     op = Operator(task, params=config.operator, seed=config.seed, modification=config.modification)
     ctrl = Controller(config.params)
+    if config.faults.torque_limits is not None:
+        ctrl.set_torque_limits(*config.faults.torque_limits)
     n = spec.n_arm
     steps = int(round(config.duration_s / dt))
     log = SignalLog(capacity=steps + 1)
@@ -170,6 +220,10 @@ def simulate(
     robot_q = np.zeros((steps + 1, 4))
     robot_v = np.zeros((steps + 1, 6))
     person = np.zeros((steps + 1, 6))
+    torques = np.zeros((steps + 1, spec.n_arm))
+    ctrl_torques = np.zeros((steps + 1, spec.n_arm))
+    ctrl_tau = np.zeros(spec.n_arm)
+    dts = np.zeros(steps + 1)
     external = np.zeros((steps + 1, 6))
     tau = np.zeros(n)
     w_person = np.zeros(6)
@@ -206,9 +260,46 @@ def simulate(
         quat = terms.quat
         v = terms.J @ qd
         _, cue = op.step(t, p, quat, v, autonomous=ctrl.autonomous, out=w_person)
+        if faults.let_go_at_s is not None and t >= faults.let_go_at_s:
+            w_person[:] = 0.0
+            cue = False
         f_h = plant.wrist_wrench(w_person)
-        ctrl.step_robot(dt, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau)
-        tau += terms.g
+        if faults.wrench_spike is not None:
+            t0, fs, dur = faults.wrench_spike
+            if t0 <= t < t0 + dur:
+                f_h = f_h.copy()
+                f_h[0] += fs
+        if faults.stale_wrench is not None:
+            t0, dur = faults.stale_wrench
+            if t0 <= t < t0 + dur:
+                if stale is None:
+                    stale = f_h.copy()
+                f_h = stale
+        step_dt = dt
+        if jitter > 0.0:
+            step_dt = dt * (1.0 + float(rng.uniform(-jitter, jitter)))
+            plant.model.opt.timestep = step_dt
+        if drop_left > 0:
+            # Lost cycle: the robot repeats the last command, the controller does not run.
+            drop_left -= 1
+            missed += step_dt
+        else:
+            for t0, n_drop in drops:
+                if abs(t - t0) < 0.5 * dt and n_drop > 0:
+                    drop_left = n_drop
+            if drop_left > 0:
+                drop_left -= 1
+                missed += step_dt
+            else:
+                ctrl.step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau)
+                missed = 0.0
+                ctrl_tau[:] = tau
+                tau += terms.g
+                if limits:
+                    external_clip[:] = ctrl.clip_wrench
+        torques[k] = tau
+        ctrl_torques[k] = ctrl_tau
+        dts[k] = step_dt
         plant.step(tau, w_person)
         # External wrench on the robot over this step (for the energy balance): the
         # person's (applied at the tool point), plus every constraint force MuJoCo applied
@@ -218,9 +309,12 @@ def simulate(
         external[k, :] = w_person
         qc = plant.data.qfrc_constraint[arm_dof]
         if qc.any():
-            ts = task_space(terms.M, terms.C, terms.J, terms.Jdot, qd, config.params)
-            external[k, :] += ts.j_bar.T @ qc
+            external[k, :] += ctrl.task_force(qc)
+        if limits:
+            # What the torque limits removed is a wrench the controller did not command.
+            external[k, :] += external_clip
         log.append(ctrl, t)
+        t += step_dt - dt
         robot_p[k] = p
         robot_q[k] = quat
         robot_v[k] = v
@@ -285,6 +379,9 @@ def simulate(
         wall_time_s=wall,
         fits=fits,
         cue_errors=cue_errors,
+        joint_torque=torques[:k_done],
+        controller_torque=ctrl_torques[:k_done],
+        step_dt=dts[:k_done],
     )
 
 

@@ -876,8 +876,13 @@ impl Controller {
         let x_err = Vector6::new(p_err[0], p_err[1], p_err[2], q_e[1], q_e[2], q_e[3]);
         let eta_e = q_e[0];
 
-        // Synchronisation (7)-(8): xi from the deadbanded error and v_d.
-        let xi = sync::xi(&x_err, &reference.v, p, &self.m_sync);
+        // Synchronisation (7)-(8): xi from the deadbanded error and v_d (plus the
+        // relative-speed term, see sync::xi_with_speed). v'_d does not depend on the phase
+        // acceleration, so v~ is known before the clock is updated.
+        let omega = Vector3::new(m.v[3], m.v[4], m.v[5]);
+        let (v_pd, _) = impedance::reference_velocity(&reference.v, &reference.a, &q_e, &omega);
+        let v_err = m.v - v_pd;
+        let xi = sync::xi_with_speed(&x_err, &v_err, &reference.v, p, &self.m_sync);
         let mut a_d = reference.a;
         if !stopped {
             self.clock.update(xi, dt, p);
@@ -892,9 +897,7 @@ impl Controller {
             );
             a_d = zw * s_dot + brackets * (s * s);
         }
-        let omega = Vector3::new(m.v[3], m.v[4], m.v[5]);
-        let (v_pd, a_pd) = impedance::reference_velocity(&reference.v, &a_d, &q_e, &omega);
-        let v_err = m.v - v_pd;
+        let (_, a_pd) = impedance::reference_velocity(&reference.v, &a_d, &q_e, &omega);
 
         // Fixture (12)-(23), stiffness (24), tank signals.
         let fx = fixture::evaluate(&x_err, eta_e, p);

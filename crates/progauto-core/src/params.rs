@@ -55,6 +55,9 @@ pub struct Params {
     pub sync_weights: Option<[f64; 6]>,
     /// Integration of (7): see [`SyncLaw`].
     pub sync_law: SyncLaw,
+    /// Gain `g_v` of the relative-speed term added to (8) (see `sync::xi_with_speed`),
+    /// dimensionless; 0 gives the paper's (8) exactly.
+    pub sync_speed_gain: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
@@ -155,6 +158,7 @@ impl Default for Params {
             deadband_orientation_rad: 5f64.to_radians(),
             sync_weights: None,
             sync_law: SyncLaw::PhaseRate,
+            sync_speed_gain: 0.0,
             max_speedup: 2.0,
             max_phase_accel: 4.0,
             r_bar: 0.02,
@@ -268,6 +272,13 @@ impl Params {
             }
         }
         within("max_speedup", self.max_speedup, 1.0, 100.0, "in [1, 100]")?;
+        within(
+            "sync_speed_gain",
+            self.sync_speed_gain,
+            0.0,
+            100.0,
+            "in [0, 100]",
+        )?;
         positive("max_phase_accel", self.max_phase_accel)?;
         positive("r_bar", self.r_bar)?;
         if !(self.theta_bar > 0.0 && self.theta_bar < std::f64::consts::PI) {
@@ -465,7 +476,10 @@ mod tests {
 
     #[test]
     fn json_must_be_an_object() {
-        assert!(matches!(Params::from_json("[11.0, 3.0]"), Err(Error::SkillFormat { .. })));
+        assert!(matches!(
+            Params::from_json("[11.0, 3.0]"),
+            Err(Error::SkillFormat { .. })
+        ));
     }
 
     #[test]

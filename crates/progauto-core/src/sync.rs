@@ -143,6 +143,53 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
     1.0 + p.n_y * dot
 }
 
+/// `xi` of (8) plus an optional relative-speed term (a departure from the paper, off by
+/// default: `sync_speed_gain = 0` gives (8) exactly):
+///
+/// ```text
+/// xi = 1 + n_y x~_db^T M v_d + g_v (v~^T M v_d) / (v_d^T M v_d + M_p v_ref^2)
+/// ```
+///
+/// Why: with kappa = 0 and no fixture, (30) makes the robot follow the DMP's *velocity*
+/// (the feedforward and `D v~` act on `v~ = v - v'_d`), so the position error that (8)
+/// feeds back is a double integral of the person's force and hardly depends on the
+/// phase rate. Beyond the 8 mm deadband the gain `n_y M_6 |v_d|` (about 1e5 per metre)
+/// then drives the phase rate bang-bang between pause and full speed, the reference and
+/// the robot oscillate, and the refits make it worse cycle by cycle (measured: peak
+/// feedforward growing 8, 27, 79, 124, 249 N ... over the cycles of a no-fixture run).
+/// The added term is the robot's speed relative to the DMP along `v_d` (dimensionless):
+/// the quantity the phase rate can actually change. It vanishes when the robot moves
+/// with the reference, so it does not shift the equilibrium of (7) near `tau_s`, and it
+/// leaves (30), hence Theorem 1, untouched. `v_ref` = 1 cm/s keeps it bounded as the
+/// DMP pauses. Measured in the pick-and-place simulation (80 s, seeds 0 and 1): with
+/// fixtures and 2 % operator timing variation autonomy came in 5 and 7 demonstrations with
+/// gain 1 against 6 and none with the paper's (8); without fixtures neither setting kept
+/// the loop from diverging over the cycles, so it is not a cure and stays off by default.
+#[must_use]
+pub fn xi_with_speed(
+    x_err: &Vector6<f64>,
+    v_err: &Vector6<f64>,
+    v_d: &Vector6<f64>,
+    p: &Params,
+    m: &[f64; 6],
+) -> f64 {
+    let base = xi(x_err, v_d, p, m);
+    if p.sync_speed_gain == 0.0 {
+        return base;
+    }
+    let mut num = 0.0;
+    let mut den = 0.0;
+    for k in 0..6 {
+        num += v_err[k] * m[k] * v_d[k];
+        den += v_d[k] * m[k] * v_d[k];
+    }
+    let reg = m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
+    base + p.sync_speed_gain * num / (den + reg)
+}
+
+/// `v_ref` of [`xi_with_speed`], m/s.
+pub const SPEED_REF_M_PER_S: f64 = 0.01;
+
 #[cfg(test)]
 mod tests {
     use super::*;

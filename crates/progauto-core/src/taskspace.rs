@@ -205,3 +205,120 @@ mod tests {
         ));
     }
 }
+
+/// Per-joint torque and torque-rate saturation for real arms (off unless configured).
+///
+/// ```text
+/// tau_k = clamp(clamp(tau_cmd, tau_(k-1) - r dt, tau_(k-1) + r dt), -tau_max, tau_max)
+/// ```
+///
+/// e.g. `r` = 1000 N m/s per joint as libfranka's rate limiter. The task-space wrench that
+/// clipping removed, `J_bar^T (tau_k - tau_cmd)`, is returned so that the energy account
+/// can count it as a wrench the controller did not command (the tank cannot know about
+/// it; it shows in the energy balance instead of being hidden).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TorqueLimiter<const N: usize> {
+    /// Largest |tau| per joint, N m (infinite = no limit).
+    pub max_torque: SVector<f64, N>,
+    /// Largest |d tau / dt| per joint, N m/s (infinite = no limit).
+    pub max_rate: SVector<f64, N>,
+    last: Option<SVector<f64, N>>,
+}
+
+impl<const N: usize> TorqueLimiter<N> {
+    /// A limiter; every bound must be > 0 (infinity switches a bound off).
+    pub fn new(max_torque: SVector<f64, N>, max_rate: SVector<f64, N>) -> Result<Self> {
+        for v in max_torque.iter() {
+            if !(*v > 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "max_torque",
+                    value: *v,
+                    allowed: "> 0 N m per joint (inf for no limit)",
+                });
+            }
+        }
+        for v in max_rate.iter() {
+            if !(*v > 0.0) {
+                return Err(Error::InvalidParameter {
+                    name: "max_rate",
+                    value: *v,
+                    allowed: "> 0 N m/s per joint (inf for no limit)",
+                });
+            }
+        }
+        Ok(Self {
+            max_torque,
+            max_rate,
+            last: None,
+        })
+    }
+
+    /// Forgets the previous torque (the next call is not rate limited).
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+
+    /// Saturates `tau` in place for a step of `dt` seconds; returns true if anything was
+    /// clipped.
+    pub fn apply(&mut self, tau: &mut SVector<f64, N>, dt: f64) -> bool {
+        let mut clipped = false;
+        for i in 0..N {
+            let mut t = tau[i];
+            if let Some(prev) = self.last {
+                let step = self.max_rate[i] * dt;
+                let lo = prev[i] - step;
+                let hi = prev[i] + step;
+                if t < lo {
+                    t = lo;
+                } else if t > hi {
+                    t = hi;
+                }
+            }
+            let m = self.max_torque[i];
+            if t > m {
+                t = m;
+            } else if t < -m {
+                t = -m;
+            }
+            if t != tau[i] {
+                clipped = true;
+            }
+            tau[i] = t;
+        }
+        self.last = Some(*tau);
+        clipped
+    }
+}
+
+impl<const N: usize> TaskSpace<N> {
+    /// The task-space wrench equivalent to a joint torque, `J_bar^T tau` (the dynamically
+    /// consistent mapping: what `tau` does to the task-space dynamics (27)).
+    #[must_use]
+    pub fn task_force(&self, tau: &SVector<f64, N>) -> Vector6<f64> {
+        self.j_bar.transpose() * tau
+    }
+}
+
+#[cfg(test)]
+mod limiter_tests {
+    use super::*;
+
+    #[test]
+    fn limits_hold() {
+        let mut l =
+            TorqueLimiter::<2>::new(SVector::from([10.0, 5.0]), SVector::from([1000.0, 1000.0]))
+                .unwrap();
+        let mut t = SVector::from([50.0, -50.0]);
+        assert!(l.apply(&mut t, 1e-3));
+        assert_eq!(t, SVector::from([10.0, -5.0]));
+        let mut t = SVector::from([-10.0, 5.0]);
+        assert!(l.apply(&mut t, 1e-3));
+        // At most 1 N m per millisecond away from the previous torque.
+        assert_eq!(t, SVector::from([9.0, -4.0]));
+        let mut t = SVector::from([9.5, -4.2]);
+        assert!(!l.apply(&mut t, 1e-3));
+        assert!(
+            TorqueLimiter::<2>::new(SVector::from([0.0, 1.0]), SVector::from([1.0, 1.0])).is_err()
+        );
+    }
+}

@@ -564,7 +564,7 @@ macro_rules! params_getters {
 params_getters!(
     alpha_y: f64, beta_y: f64, alpha_x: f64, n_kernels: usize, kernel_overlap: f64,
     n_y: f64, a_tau: f64, delta: f64, deadband_position_m: f64, deadband_orientation_rad: f64,
-    sync_weights: Option<[f64; 6]>, max_speedup: f64, max_phase_accel: f64,
+    sync_weights: Option<[f64; 6]>, max_speedup: f64, max_phase_accel: f64, sync_speed_gain: f64,
     r_bar: f64, theta_bar: f64, k_vf: f64, fixtures_enabled: bool,
     lambda_1: f64, lambda_2: f64, gamma_1: f64, gamma_2: f64, f_r: f64, f_min: f64,
     k_t: f64, k_r: f64, kappa_0: f64,
@@ -1443,6 +1443,14 @@ struct PyController {
     inner: Controller,
     singular: bool,
     scratch: Vec<f64>,
+    /// `J_bar` (n x 6, column-major) of the last `step_robot`.
+    last_j_bar: Vec<f64>,
+    last_n: usize,
+    limiter6: Option<core::taskspace::TorqueLimiter<6>>,
+    limiter7: Option<core::taskspace::TorqueLimiter<7>>,
+    /// `J_bar^T (tau_applied - tau_commanded)` of the last `step_robot`.
+    last_clip: Vector6<f64>,
+    last_clipped: bool,
 }
 
 impl PyController {
@@ -1497,8 +1505,29 @@ impl PyController {
         let mut rw = out_array(py, tau_out, "tau_out", N)?;
         let out = *self.inner.step(dt, &m).map_err(|e| to_py(py, e))?;
         let tau = core::taskspace::joint_torque(&ts, &x.j, &out.f_tau, &x.qd, &prm);
+        let mut applied = tau;
+        let clipped = match N {
+            6 => self.limiter6.as_mut().map(|l| {
+                let mut t6 = SVector::<f64, 6>::from_column_slice(&applied.as_slice()[..6]);
+                let c = l.apply(&mut t6, dt);
+                applied.as_mut_slice()[..6].copy_from_slice(t6.as_slice());
+                c
+            }),
+            _ => self.limiter7.as_mut().map(|l| {
+                let mut t7 = SVector::<f64, 7>::from_column_slice(&applied.as_slice()[..7.min(N)]);
+                let c = l.apply(&mut t7, dt);
+                applied.as_mut_slice()[..7.min(N)].copy_from_slice(t7.as_slice());
+                c
+            }),
+        }
+        .unwrap_or(false);
+        self.last_clipped = clipped;
+        self.last_clip = ts.task_force(&(applied - tau));
         self.singular = ts.singular;
-        fill(&mut rw, tau.as_slice());
+        self.last_n = N;
+        self.last_j_bar.clear();
+        self.last_j_bar.extend_from_slice(ts.j_bar.as_slice());
+        fill(&mut rw, applied.as_slice());
         Ok(())
     }
 }
@@ -1514,6 +1543,12 @@ impl PyController {
             inner,
             singular: false,
             scratch: vec![0.0; signal_len()],
+            last_j_bar: Vec::with_capacity(42),
+            last_n: 0,
+            limiter6: None,
+            limiter7: None,
+            last_clip: Vector6::zeros(),
+            last_clipped: false,
         })
     }
 
@@ -1596,6 +1631,111 @@ impl PyController {
                 self.robot_step::<7>(py, dt, pv, qv, fv, &x, tau_out)
             }
         }
+    }
+
+    /// Per-joint torque and torque-rate limits applied by :meth:`step_robot` (off by
+    /// default): ``max_torque`` (n,) N m and ``max_rate`` (n,) N m/s, e.g. 1000 N m/s at
+    /// 1 kHz as on common torque-controlled arms; ``inf`` switches a bound off. ``None``
+    /// for both removes the limits. ``n`` must be 6 or 7 (the arm's joints).
+    #[pyo3(signature = (max_torque=None, max_rate=None))]
+    fn set_torque_limits(
+        &mut self,
+        py: Python<'_>,
+        max_torque: Option<&Bound<'_, PyAny>>,
+        max_rate: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let (Some(mt), Some(mr)) = (max_torque, max_rate) else {
+            if max_torque.is_none() && max_rate.is_none() {
+                self.limiter6 = None;
+                self.limiter7 = None;
+                return Ok(());
+            }
+            return Err(raise(
+                py,
+                "InvalidArgumentError",
+                "give both `max_torque` and `max_rate` (or neither)".into(),
+            ));
+        };
+        let n = mt.len().map_err(|_| {
+            shape_error(
+                py,
+                format!(
+                    "`max_torque` must be a 1-D array of 6 or 7 values, got {}",
+                    type_name(mt)
+                ),
+            )
+        })?;
+        match n {
+            6 => {
+                let mut a = [0.0; 6];
+                let mut b = [0.0; 6];
+                read_vec(py, mt, "max_torque", &mut a)?;
+                read_vec(py, mr, "max_rate", &mut b)?;
+                self.limiter6 = Some(
+                    core::taskspace::TorqueLimiter::new(SVector::from(a), SVector::from(b))
+                        .map_err(|e| to_py(py, e))?,
+                );
+                self.limiter7 = None;
+            }
+            7 => {
+                let mut a = [0.0; 7];
+                let mut b = [0.0; 7];
+                read_vec(py, mt, "max_torque", &mut a)?;
+                read_vec(py, mr, "max_rate", &mut b)?;
+                self.limiter7 = Some(
+                    core::taskspace::TorqueLimiter::new(SVector::from(a), SVector::from(b))
+                        .map_err(|e| to_py(py, e))?,
+                );
+                self.limiter6 = None;
+            }
+            _ => {
+                return Err(shape_error(
+                    py,
+                    format!("`max_torque` must have 6 or 7 entries, got {n}"),
+                ))
+            }
+        }
+        Ok(())
+    }
+
+    /// True when the last :meth:`step_robot` clipped a torque.
+    #[getter]
+    fn torque_clipped(&self) -> bool {
+        self.last_clipped
+    }
+
+    /// ``J_bar^T (tau_applied - tau_commanded)`` (6,) of the last :meth:`step_robot`: the
+    /// task-space wrench the torque limits removed (zero without clipping).
+    #[getter]
+    fn clip_wrench<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr1(py, self.last_clip.as_slice())
+    }
+
+    /// ``J_bar^T tau`` (6,) with the ``J_bar`` of the last :meth:`step_robot`: the
+    /// task-space wrench equivalent to the joint torque ``tau`` (n,).
+    fn task_force<'py>(
+        &self,
+        py: Python<'py>,
+        tau: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let n = self.last_n;
+        if n == 0 {
+            return Err(raise(
+                py,
+                "StateError",
+                "`task_force` needs a previous step_robot() call".into(),
+            ));
+        }
+        let mut t = [0.0; 7];
+        read_vec(py, tau, "tau", &mut t[..n])?;
+        let f: Vector6<f64> = if n == 6 {
+            SMatrix::<f64, 6, 6>::from_column_slice(&self.last_j_bar).transpose()
+                * SVector::<f64, 6>::from_column_slice(&t[..6])
+        } else {
+            SMatrix::<f64, 7, 6>::from_column_slice(&self.last_j_bar).transpose()
+                * SVector::<f64, 7>::from_column_slice(&t)
+        };
+        Ok(arr1(py, f.as_slice()))
     }
 
     /// The record of the last step (fresh arrays).

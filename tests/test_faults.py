@@ -1,0 +1,162 @@
+"""Faults in the simulated loop, and what the controller does (README, "Safety")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import progauto as pa
+from progauto import scenarios
+from progauto.dynamics import Dynamics
+from progauto.metrics import energy_residuals, run_metrics
+from progauto.sim import Faults, SimConfig, simulate
+
+DURATION = 14.0  # one free cycle, then guided
+
+
+def _run(faults: Faults, seed: int = 4, duration: float = DURATION) -> tuple[dict, object]:
+    task = scenarios.pick_and_place_task()
+    res = simulate(task, SimConfig(seed=seed, duration_s=duration, faults=faults))
+    return run_metrics(res), res
+
+
+def _sane(m: dict, res: object) -> None:
+    log = res.log  # type: ignore[attr-defined]
+    rows = log.rows[: len(log)]
+    assert np.isfinite(rows).all(), "a NaN or inf in the step record"
+    assert np.isfinite(res.joint_torque).all()  # type: ignore[attr-defined]
+    k = log["kappa"]
+    assert ((0.0 <= k) & (k <= 1.0)).all()
+    x_t = log["x_t"]
+    assert ((0.0 <= x_t) & (x_t <= pa.Params().x_bar)).all()
+    ref = log["mode"] >= 2
+    assert np.allclose(np.linalg.norm(log["q_d"][ref], axis=1), 1.0, atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def baseline() -> tuple[dict, object]:
+    return _run(Faults())
+
+
+def test_dropped_cycles_up_to_20(baseline: tuple[dict, object]) -> None:
+    """20 lost cycles (the robot repeats its last torque) in the middle of a guided
+    segment: the controller resumes with dt = the elapsed 21 ms, no jump in the torque
+    beyond what 21 ms of motion explains, and the run stays passive."""
+    faults = Faults(dropped_cycles=((11.0, 20), (12.5, 20), (13.2, 5)))
+    m, res = _run(faults)
+    _sane(m, res)
+    assert m["energy_balance_max_J"] <= 0.02
+    tau = res.joint_torque
+    k = int(round(11.0 / 0.001))
+    jump = np.abs(tau[k + 21] - tau[k - 1]).max()
+    assert jump < 5.0, f"torque jumped by {jump} N m after the gap"
+    assert abs(m["rms_tracking_error_m"] - baseline[0]["rms_tracking_error_m"]) < 2e-3
+
+
+def test_dt_jitter_50_percent(baseline: tuple[dict, object]) -> None:
+    m, res = _run(Faults(dt_jitter=0.5))
+    _sane(m, res)
+    assert res.step_dt.min() >= 0.0005 - 1e-12 and res.step_dt.max() <= 0.0015 + 1e-12
+    assert res.step_dt.std() > 1e-4
+    assert m["energy_balance_max_J"] <= 0.02
+    assert m["max_tracking_error_m"] < pa.Params().r_bar
+
+
+def test_wrench_spike_200_n_for_5_ms() -> None:
+    """A 200 N reading for 5 ms: kappa is driven down (the cubic force term of (26)), the
+    step stays finite, the reference is not disturbed beyond the fixture."""
+    m, res = _run(Faults(wrench_spike=(12.0, 200.0, 0.005)), duration=13.0)
+    _sane(m, res)
+    log = res.log
+    k = int(round(12.0 / 0.001))
+    assert log["kappa"][k : k + 10].min() == 0.0
+    assert np.linalg.norm(log["f_tau"][k : k + 20], axis=1).max() < 100.0
+    assert m["energy_balance_max_J"] <= 0.02
+
+
+def test_stale_wrench_estimate() -> None:
+    """The estimate freezes for 0.5 s: nothing diverges; kappa reacts to the frozen value
+    as it would to the real one."""
+    m, res = _run(Faults(stale_wrench=(11.5, 0.5)), duration=13.0)
+    _sane(m, res)
+    f = res.log["f_h"]
+    k = int(round(11.5 / 0.001))
+    assert np.all(f[k + 1 : k + 498] == f[k + 1])  # frozen (the first index may fall either side of t0)
+    assert m["energy_balance_max_J"] <= 0.02
+
+
+def test_operator_lets_go_mid_demonstration() -> None:
+    """The person lets go in the middle of the second (guided) demonstration: with kappa
+    near 0 the robot coasts to rest under the damping; nothing is commanded beyond the
+    reference's feedforward, the record stays sane."""
+    m, res = _run(Faults(let_go_at_s=12.0), duration=16.0)
+    _sane(m, res)
+    v_end = np.linalg.norm(res.robot_v[-1, :3])
+    assert v_end < 0.05, f"still moving at {v_end} m/s"
+    assert m["energy_balance_max_J"] <= 0.02
+
+
+def test_torque_limits_hold_and_the_accounting_stays_honest() -> None:
+    """Per-joint torque and torque-rate limits (1000 N m/s as on common torque-controlled
+    arms): they hold, and what they clip is counted as a wrench the controller did not
+    command, so the energy balance stays at discretisation level."""
+    max_t = np.full(7, 4.0)  # tight, so that the limits do clip
+    max_r = np.full(7, 1000.0)
+    m, res = _run(Faults(torque_limits=(max_t, max_r)), duration=13.0)
+    _sane(m, res)
+    ctrl_tau = res.controller_torque[1000:]  # once teaching runs
+    assert np.abs(ctrl_tau).max() <= 4.0 + 1e-9
+    assert np.abs(np.diff(ctrl_tau, axis=0)).max() <= 1000.0 * 0.001 + 1e-9
+    r, keep = energy_residuals(res)
+    assert float(np.clip(r[keep], 0, None).sum()) <= 0.02
+
+
+def test_near_singularity_damped_inverse_and_flag() -> None:
+    """At the stretched-out LWR4+ (q = 0: shoulder, elbow and wrist aligned) the task-space
+    inverse is damped and flagged; the torque is finite."""
+    dyn = Dynamics()
+    q = np.zeros(7)
+    qd = np.full(7, 0.1)
+    t = dyn.compute(q, qd)
+    ts = pa.task_space(t.M.copy(), t.C.copy(), t.J.copy(), t.Jdot.copy(), qd)
+    assert ts.singular
+    assert np.isfinite(ts.lambda_x).all() and np.isfinite(ts.c_x).all()
+    c = pa.Controller()
+    tau = np.zeros(7)
+    c.step_robot(0.001, t.p, t.quat, np.zeros(6), t.M, t.C, t.J, t.Jdot, qd, tau)
+    assert np.isfinite(tau).all()
+    assert c.last_record().singular
+
+
+def test_reference_jumping_across_the_fixture_boundary() -> None:
+    """The measured pose jumps from inside the fixture sphere to outside and back: F_v is
+    continuous at the boundary (J_U(1) = 0) and zero outside; no spike."""
+    lam = np.diag([3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
+    z6 = np.zeros((6, 6))
+    q0 = np.array([1.0, 0.0, 0.0, 0.0])
+    p0 = np.array([0.5, 0.0, 0.3])
+    t = np.arange(0, 1.0, 0.001)
+    positions = p0 + np.outer(t, [0.1, 0.0, 0.0])
+    dmp = pa.CartesianDmp.fit(t, positions, np.tile(q0, (len(t), 1)))
+    teacher = pa.Controller()
+    teacher.step(0.001, p0, q0, np.zeros(6), np.zeros(6), lam, z6)
+    teacher.start_teaching(1)
+    for p in positions:
+        teacher.step(0.001, p, q0, np.zeros(6), np.zeros(6), lam, z6)
+    teacher.cue()
+    assert teacher.fit_pending() == 0
+    c = pa.Controller()
+    c.load_skill_json(teacher.skill_json())
+    c.step(0.001, p0, q0, np.zeros(6), np.zeros(6), lam, z6)
+    c.start_teaching(1)
+    assert c.mode == "Guided" and dmp.n_kernels > 0
+    forces = []
+    for k in range(600):
+        off = 0.0 if k < 200 else (0.05 if k < 400 else 0.019)
+        r = c.step(0.001, p0 + np.array([0.0, off, 0.0]), q0, np.zeros(6), np.zeros(6), lam, z6)
+        forces.append((r.zeta, np.linalg.norm(r.f_v[:3]), np.linalg.norm(r.f_tau[:3])))
+    arr = np.array(forces)
+    outside = arr[:, 0] >= 1.0
+    assert outside.any() and (arr[outside, 1] == 0.0).all()
+    assert np.isfinite(arr).all()
+    assert arr[:, 2].max() < 200.0
