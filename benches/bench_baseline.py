@@ -79,9 +79,7 @@ def main() -> None:
 
     kappa_before = np.concatenate(([sess.params.kappa_0], ref["kappa"][:-1]))
     at_zero = float(np.mean(kappa_before <= 0.0))
-    print(
-        f"{at_zero * 100:.0f} % of the cycles start at kappa = 0 (D = D_0 without decomposition, in both)"
-    )
+    print(f"{at_zero * 100:.0f} % of the cycles start at kappa = 0")
     overhead = common.timer_overhead_ns()
     print(f"timer overhead: {overhead:.0f} ns, subtracted\n")
     pc = time.perf_counter_ns
@@ -146,7 +144,8 @@ def main() -> None:
         "machine": info,
         "setup": {
             "session": "guided, 3000 cycles at 1 kHz, point-mass plant, person 25 % slower than taught, no push",
-            "params": "Params() defaults (damping recomputed every cycle)",
+            "params": "Params() defaults",
+            "damping_update_period": sess.params.damping_update_period,
             "timer_overhead_ns": overhead,
             "agreement_largest_relative_difference": worst,
             "fraction_of_cycles_at_kappa_0": at_zero,

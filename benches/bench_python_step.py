@@ -17,8 +17,9 @@ Timed calls:
 * ``step + rec.f_tau``: the same and the wrench read from it (one fresh array);
 * ``step_into``: writes F_tau into a caller-owned array;
 * ``step_into + record_into``: and every signal into a caller-owned row;
-* ``step_into, damping_update_period=10``: D (Cholesky, inverse, 6x6 eigendecomposition)
-  recomputed every 10 cycles instead of every cycle (or sooner if kappa moves by > 0.01);
+* ``step_into, damping_update_period=N``: the damping's double diagonalisation (Cholesky,
+  inverse, 6x6 eigendecomposition) on the other schedule than the default (10 cycles if the
+  default is every cycle, every cycle otherwise);
 * ``step_robot (7 DoF)``: joint-space arrays of a 7-DoF arm (random SPD M, C, J, J_dot,
   q_dot, held fixed) mapped to the task space in the core, torque into ``tau_out``;
 * ``np.empty(6)``, ``np.array(list of 6)``: one fresh numpy array, for scale.
@@ -134,8 +135,9 @@ def main() -> None:
         t1 = pc()
         return t1 - t0
 
-    # The same with D recomputed every 10 cycles (or when kappa moves by > 0.01).
-    ctrl10 = progauto.Controller(sess.params.replace(damping_update_period=10))
+    # The same with the damping decomposition on the other schedule than the default.
+    alt_period = 10 if sess.params.damping_update_period == 1 else 1
+    ctrl10 = progauto.Controller(sess.params.replace(damping_update_period=alt_period))
 
     def b_step_into_period10(k: int) -> int:
         a, b, c, d = P[k], Q[k], V[k], F[k]
@@ -174,13 +176,16 @@ def main() -> None:
         ("step + rec.f_tau", lambda: replay(b_step_read)),
         ("step_into", lambda: replay(b_step_into)),
         ("step_into + record_into", lambda: replay(b_step_into_record)),
-        ("step_into, damping_update_period=10", lambda: replay(b_step_into_period10, ctrl10)),
+        (
+            f"step_into, damping_update_period={alt_period}",
+            lambda: replay(b_step_into_period10, ctrl10),
+        ),
         ("step_robot (7 DoF)", lambda: replay(b_step_robot)),
         ("np.empty(6)", lambda: common.time_each(lambda: np.empty(6), n_calls)),
         ("np.array(list of 6)", lambda: common.time_each(lambda: np.array(six), n_calls)),
     ]
-    # kappa at the start of each cycle: at kappa = 0 the damping design returns D_0 without
-    # the decomposition, so those cycles are much cheaper; report them apart too.
+    # kappa at the start of each cycle; cycles at kappa = 0 and > 0 are reported apart too
+    # (with D recomputed every cycle, kappa = 0 skips the decomposition: D = D_0).
     kappa = sess.signal("kappa").ravel()
     kappa_before = np.concatenate(([sess.params.kappa_0], kappa[:-1]))
     stiff = (kappa_before > 0.0)[np.arange(n_calls) % steps]
@@ -218,9 +223,7 @@ def main() -> None:
         }
         for name in ("step", "step_into", "step_robot (7 DoF)")
     }
-    print(
-        f"\n{np.mean(~stiff) * 100:.0f} % of the session's cycles start at kappa = 0 (D = D_0, no decomposition)"
-    )
+    print(f"\n{np.mean(~stiff) * 100:.0f} % of the session's cycles start at kappa = 0")
     for name, g in goals.items():
         at_k = (
             ""
@@ -239,6 +242,7 @@ def main() -> None:
         "setup": {
             "session": "guided, 3000 cycles at 1 kHz, point-mass plant, person 15 % slower, 25 N push",
             "params": "Params() defaults",
+            "damping_update_period": sess.params.damping_update_period,
             "timer_overhead_ns": overhead,
             "gc": "cyclic GC paused while timing",
             "replays": "controller restarted at the segment start every 3000 calls, outside the timing",
@@ -254,8 +258,9 @@ def main() -> None:
     md += common.md_table(headers, rows) + "\n\n"
     md += (
         f"Each call timed alone with `perf_counter_ns` ({overhead:.0f} ns timer overhead subtracted), "
-        f"guided session replayed, GC paused; {np.mean(~stiff) * 100:.0f} % of its cycles start at kappa = 0, "
-        "where D = D_0 needs no decomposition. Goal: median <= 3 us per step: "
+        f"guided session replayed, GC paused; {np.mean(~stiff) * 100:.0f} % of its cycles start at "
+        f"kappa = 0; damping_update_period = {sess.params.damping_update_period}. "
+        "Goal: median <= 3 us per step: "
         + "; ".join(
             f"{n} {g['median_us']:.2f} us"
             + (
