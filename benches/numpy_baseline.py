@@ -167,7 +167,7 @@ class NumpyGuidedController:
         self.kappa = P.kappa_0
         self.x_t = P.x_t0
         self.D = self.D0.copy()
-        self.damping_kappa = -1.0
+        self.G = np.zeros((6, 6))
         self.damping_age = 2**32 - 1
 
     def set_state(
@@ -329,17 +329,15 @@ class NumpyGuidedController:
         else:
             f_v = np.zeros(6)
 
-        # Stiffness (24) and damping (recomputed every damping_update_period cycles, or
-        # when kappa moved by more than damping_kappa_threshold).
+        # Stiffness (24) and damping: D = sqrt(kappa) G(Lambda) + D_0, with
+        # G = D_dd(K_max, Lambda) recomputed every damping_update_period cycles.
         k = self.kappa * np.array([P.k_t] * 3 + [P.k_r] * 3)
-        if (
-            self.damping_age >= P.damping_update_period
-            or abs(self.kappa - self.damping_kappa) > P.damping_kappa_threshold
-        ):
-            self.D = self.damping(k, lam)
-            self.damping_kappa = self.kappa
+        if self.damping_age >= P.damping_update_period:
+            k_max = np.array([P.k_t] * 3 + [P.k_r] * 3)
+            self.G = self.damping(k_max, lam) - self.D0
             self.damping_age = 0
         self.damping_age += 1
+        self.D = np.sqrt(max(self.kappa, 0.0)) * self.G + self.D0
 
         # 7. Power (34), beta_r (A6), the law (30).
         kx = k * x_err

@@ -55,6 +55,7 @@ class Params:
         sync_law: Literal["phase_rate", "printed"] = ...,
         max_speedup: float = ...,
         max_phase_accel: float = ...,
+        sync_speed_gain: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -77,7 +78,6 @@ class Params:
         d0_translation: float = ...,
         d0_rotation: float = ...,
         damping_update_period: int = ...,
-        damping_kappa_threshold: float = ...,
         goal_tolerance_m: float = ...,
         goal_tolerance_rad: float = ...,
         autonomy_exit_kappa: float = ...,
@@ -104,6 +104,7 @@ class Params:
         sync_law: Literal["phase_rate", "printed"] = ...,
         max_speedup: float = ...,
         max_phase_accel: float = ...,
+        sync_speed_gain: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -126,7 +127,6 @@ class Params:
         d0_translation: float = ...,
         d0_rotation: float = ...,
         damping_update_period: int = ...,
-        damping_kappa_threshold: float = ...,
         goal_tolerance_m: float = ...,
         goal_tolerance_rad: float = ...,
         autonomy_exit_kappa: float = ...,
@@ -175,6 +175,8 @@ class Params:
     @property
     def max_phase_accel(self) -> float: ...
     @property
+    def sync_speed_gain(self) -> float: ...
+    @property
     def r_bar(self) -> float: ...
     @property
     def theta_bar(self) -> float: ...
@@ -219,7 +221,6 @@ class Params:
     @property
     def damping_update_period(self) -> int: ...
     @property
-    def damping_kappa_threshold(self) -> float: ...
     @property
     def goal_tolerance_m(self) -> float: ...
     @property

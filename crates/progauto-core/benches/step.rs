@@ -163,10 +163,7 @@ impl Scenario {
         };
         let mut due = 0usize;
         for o in &self.outputs {
-            if o.mode != Mode::Free
-                && (age >= p.damping_update_period
-                    || (kappa - dk).abs() > p.damping_kappa_threshold)
-            {
+            if o.mode != Mode::Free && age >= p.damping_update_period {
                 due += 1;
                 dk = kappa;
                 age = 0;

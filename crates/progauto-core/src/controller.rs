@@ -310,7 +310,8 @@ pub struct Controller {
     fit_dropped: bool,
     tare: Vector6<f64>,
     damping: Matrix6<f64>,
-    damping_kappa: f64,
+    /// `D_dd(K_max, Lambda_x)` at the last recomputation: `D = sqrt(kappa) G + D_0`.
+    damping_unit: Matrix6<f64>,
     damping_age: u32,
     damping_min_eig: f64,
     last_p: Vector3<f64>,
@@ -409,7 +410,7 @@ impl Controller {
             fit_dropped: false,
             tare: Vector6::zeros(),
             damping,
-            damping_kappa: -1.0,
+            damping_unit: Matrix6::zeros(),
             damping_age: u32::MAX,
             damping_min_eig: d_min,
             last_p: Vector3::zeros(),
@@ -909,15 +910,19 @@ impl Controller {
         };
         let storage = 0.5 * v_err.dot(&(m.lambda * v_err)) + kvf_u + self.x_t;
         // D recomputed every `damping_update_period` cycles or when kappa moved.
-        let due = self.damping_age >= p.damping_update_period
-            || (self.kappa - self.damping_kappa).abs() > p.damping_kappa_threshold;
-        if due {
-            self.damping = impedance::damping(&k_diag, &m.lambda, p);
-            self.damping_kappa = self.kappa;
+        // D of the double diagonalisation scales exactly with sqrt(kappa) (K = kappa K_max:
+        // the generalised eigenvalues scale by kappa, the eigenvectors do not change), so
+        // D = sqrt(kappa) G(Lambda_x) + D_0 with G = D_dd(K_max, Lambda_x). kappa enters
+        // every cycle exactly; G is recomputed every `damping_update_period` cycles (the
+        // eigen-decomposition is 70 % of a step); D stays positive definite in between.
+        if self.damping_age >= p.damping_update_period {
+            let k_max = stiffness::stiffness_diag(1.0, p);
+            self.damping_unit = impedance::damping(&k_max, &m.lambda, p) - impedance::d0(p);
             self.damping_age = 0;
-            // D = D_dd + D_0 with D_dd positive semi-definite: lambda_min(D) >= lambda_min(D_0).
+            // D = sqrt(kappa) G + D_0 with G positive semi-definite: lambda_min(D) >= lambda_min(D_0).
             self.damping_min_eig = p.d0_translation.min(p.d0_rotation);
         }
+        self.damping = self.damping_unit * self.kappa.max(0.0).sqrt() + impedance::d0(p);
         self.damping_age = self.damping_age.saturating_add(1);
         // v of (34) does not depend on beta_r: evaluate the law once with beta_r = 1 for it.
         let mut kx = Vector6::zeros();

@@ -115,11 +115,10 @@ pub struct Params {
     pub d0_translation: f64,
     /// Diagonal of `D_0`, rotational part, N m s/rad.
     pub d0_rotation: f64,
-    /// Recompute `D` every this many cycles (1 = every cycle), or sooner when kappa moved
-    /// by more than `damping_kappa_threshold`. `D` stays positive definite in between.
+    /// Recompute the Lambda_x-dependent factor of `D` every this many cycles (1 = every
+    /// cycle); kappa enters every cycle exactly (`D = sqrt(kappa) G(Lambda_x) + D_0`). `D`
+    /// stays positive definite in between. Default 10: 100 Hz at a 1 kHz loop.
     pub damping_update_period: u32,
-    /// Change of kappa that forces a recomputation of `D`.
-    pub damping_kappa_threshold: f64,
 
     // ---- teaching supervisor ----
     /// Segment-end test of the DMP in autonomy (Sec. 3), position, m. Paper: 1e-4.
@@ -182,8 +181,7 @@ impl Default for Params {
             damping_ratio: 1.0,
             d0_translation: 10.0,
             d0_rotation: 0.5,
-            damping_update_period: 1,
-            damping_kappa_threshold: 0.01,
+            damping_update_period: 10,
             goal_tolerance_m: 1e-4,
             goal_tolerance_rad: 1e-3,
             autonomy_exit_kappa: 0.8,
@@ -339,13 +337,6 @@ impl Params {
                 allowed: "an integer in [1, 1000] cycles",
             });
         }
-        within(
-            "damping_kappa_threshold",
-            self.damping_kappa_threshold,
-            0.0,
-            1.0,
-            "in [0, 1]",
-        )?;
         positive("goal_tolerance_m", self.goal_tolerance_m)?;
         positive("goal_tolerance_rad", self.goal_tolerance_rad)?;
         within(

@@ -143,10 +143,19 @@ fn bad_measurements_are_rejected_without_state_change() {
     assert!(matches!(c.step(1e-3, &m), Err(Error::NotSpd { .. })));
     let mut m = good;
     m.v[0] = 1e308; // finite, but no robot moves at that speed: rejected, not overflowed
-    assert!(matches!(c.step(1e-3, &m), Err(Error::OutOfRange { argument: "v", .. })));
+    assert!(matches!(
+        c.step(1e-3, &m),
+        Err(Error::OutOfRange { argument: "v", .. })
+    ));
     let mut m = good;
     m.f_h[5] = -1e7;
-    assert!(matches!(c.step(1e-3, &m), Err(Error::OutOfRange { argument: "f_h", .. })));
+    assert!(matches!(
+        c.step(1e-3, &m),
+        Err(Error::OutOfRange {
+            argument: "f_h",
+            ..
+        })
+    ));
     assert!(matches!(c.step(0.0, &good), Err(Error::InvalidDt { .. })));
     assert!(matches!(c.step(0.2, &good), Err(Error::InvalidDt { .. })));
     assert!(matches!(

@@ -570,7 +570,7 @@ params_getters!(
     k_t: f64, k_r: f64, kappa_0: f64,
     mu_c: f64, x_bar: f64, x_t0: f64, delta_t: f64, delta_v: f64,
     damping_ratio: f64, d0_translation: f64, d0_rotation: f64,
-    damping_update_period: u32, damping_kappa_threshold: f64,
+    damping_update_period: u32,
     goal_tolerance_m: f64, goal_tolerance_rad: f64, autonomy_exit_kappa: f64, gripper_dwell_s: f64,
     recording_capacity: usize, max_segments: usize,
     null_space_damping: f64, singularity_threshold: f64,
