@@ -555,7 +555,9 @@ impl Controller {
     /// Sets up the current segment at the robot's last pose.
     fn begin_segment(&mut self, autonomous: bool) {
         let p = self.last_p;
-        let q = self.last_q;
+        // The measured orientation is accepted within 1e-6 of unit norm; the DMP state
+        // starts exactly on the unit sphere (the exponential map keeps it there).
+        let q = self.last_q / self.last_q.norm();
         self.recordings[self.active].clear();
         self.segment_untouched = true;
         match self.skill.get(self.segment).and_then(|s| s.dmp.as_ref()) {
