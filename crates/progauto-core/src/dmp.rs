@@ -37,11 +37,23 @@
 //!   `cargo test -p progauto-core --release -- --ignored --nocapture error_curve`):
 //!
 //! ```text
-//!   N    RMS pos (um)  max pos (um)  RMS rot (mrad)  fit 6 s (us)
-//! ERROR_CURVE_TABLE
+//!   N    RMS pos (um)  max pos (um)  RMS rot (mrad)
+//!   10        735.32       1968.78          0.2307
+//!   20         17.58         53.95          0.0184
+//!   30          3.57          9.33          0.0051
+//!   40          1.54          3.78          0.0023
+//!   50          0.87          1.98          0.0013
+//!   70          0.39          0.83          0.0006
+//!  100          0.18          0.36          0.0003
+//!  150          0.08          0.15          0.0001
 //! ```
 //!
-//!   The default `N = 50` is on the flat part of that curve.
+//!   (kernel overlap 0.5, four LWR passes). The error falls as about N^-3 up to N = 30 and
+//!   flattens after: the default `N = 30` is 14x inside the 50 um / 0.5 mrad budget of the
+//!   issue, at 11 kernels evaluated per step. One plain LWR pass (no backfitting) gave
+//!   677 um at N = 50 and 75 um at N = 150 on the same demonstration; explicit Euler with
+//!   continuous-time targets costs about 60 um on its own (DESIGN.md). The fit's cost is
+//!   in BENCHMARKS.md.
 
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
