@@ -10,7 +10,7 @@
 //! the `R_e S(omega_d) omega_d` term vanishes. `omega` is the measured angular velocity.
 //!
 //! `D` is designed by double diagonalisation for the pair `(K, Lambda_x)` (Albu-Schaeffer
-//! et al., ref. [35] of the paper): with `Lambda_x = L L^T` and
+//! et al., ref. 35 of the paper): with `Lambda_x = L L^T` and
 //! `L^-1 K L^-T = V diag(k_i) V^T`, `D = 2 zeta_d L V diag(sqrt(k_i)) V^T L^T + D_0`, i.e.
 //! critically damped (`zeta_d = 1`) in every modal direction of the task-space inertia.
 //! The floor `D_0` keeps `D` positive definite at `kappa = 0` (strict output passivity (42)
