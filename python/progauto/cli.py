@@ -106,7 +106,9 @@ def _run(args: argparse.Namespace) -> int:
         print(f"{m['scenario']} (seed {args.seed}) -> {out}")
         print(_summary(m))
     elif name == "modification":
-        m, res = scenarios.run_modification(seed=args.seed, duration_s=args.duration, operator=op, robot=robot, progress=progress)
+        m, res = scenarios.run_modification(
+            seed=args.seed, duration_s=args.duration, operator=None if op == _operator_default() else op, robot=robot, progress=progress
+        )
         scenarios.write_run(res, m, out, figure=not args.no_figure, title="modification")
         print(f"modification (seed {args.seed}) -> {out}")
         print(_summary(m))
@@ -201,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(pp, duration=70.0)
     pp.add_argument("--no-fixtures", action="store_true", help="switch the virtual fixtures off (Fig. 7)")
     mo = rs.add_parser("modification", help="Fig. 6: a push during autonomy modifies a segment")
-    _common(mo, duration=110.0)
+    _common(mo, duration=130.0)
     sy = rs.add_parser("sync-comparison", help="Fig. 8: position+orientation vs position-only synchronisation")
     _common(sy, duration=70.0)
     sw = sub.add_parser("sweep", help="seeds x hand stiffness x yield time (writes results.json and a table)")

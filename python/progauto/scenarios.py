@@ -176,18 +176,23 @@ def run_pick_and_place(
 def run_modification(
     *,
     seed: int = 0,
-    duration_s: float = 90.0,
+    duration_s: float = 130.0,
     operator: Optional[OperatorParams] = None,
     robot: str | Path | None = None,
     params: Optional[Params] = None,
     out: Optional[Path] = None,
     progress: bool = False,
     offset_m: float = 0.08,
-    from_cycle: int = 5,
+    from_cycle: int = 8,
 ) -> tuple[dict[str, Any], SimResult]:
     """Fig. 6: autonomy, then the person pushes the robot off segment A -> B (a new via
     point ``offset_m`` beside the learned path from cycle ``from_cycle`` on), guides the
-    modified segment and lets go again; the segment is re-learned."""
+    modified segment and lets go again; the segment is re-learned.
+
+    The push is the subject here, so autonomy must come first: by default the person is
+    a practised one who repeats their timing (``timing_std = 0``; every other operator
+    parameter nominal). With the nominal 5 % timing variation autonomy is often not
+    reached at all (README, Results), and there is nothing to modify."""
     spec = load_robot(robot)
     task = pick_and_place_task(spec)
     seg = task.segments[0]
@@ -196,7 +201,7 @@ def run_modification(
     mod = Modification(segment=0, from_cycle=from_cycle, via_point=(mid, qmid), insert_at=2, grab_after_s=1.0)
     cfg = SimConfig(
         params=params or Params(),
-        operator=operator or OperatorParams(),
+        operator=operator or replace(OperatorParams(), timing_std=0.0),
         seed=seed,
         duration_s=duration_s,
         robot=spec,

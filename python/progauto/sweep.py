@@ -19,9 +19,14 @@ import numpy as np
 
 __all__ = ["run_sweep", "summarise"]
 
-#: Hand stiffness (N/m) and yield time (s) grid of the sweep.
+#: Hand stiffness (N/m) and yield time (s) grid of the sweep (at TIMING_GRID_STD).
 STIFFNESS_N_PER_M = (100.0, 200.0, 300.0, 400.0)
 YIELD_TIME_S = (0.1, 0.2, 0.4)
+#: The person's repetition-to-repetition timing variation (log-std of a segment's
+#: duration), the factor that decides most: 0.05 is the nominal operator.
+TIMING_STD = (0.0, 0.01, 0.02, 0.05)
+#: Timing variation at which the stiffness x yield grid is run.
+TIMING_GRID_STD = 0.0
 
 _KEYS = (
     "demonstrations_to_autonomy",
@@ -40,14 +45,21 @@ _KEYS = (
 )
 
 
-def _one(job: tuple[bool, int, float, float, float]) -> dict[str, Any]:
+def _one(job: tuple[bool, int, float, float, float, float]) -> dict[str, Any]:
     from .operator import OperatorParams
     from .scenarios import run_pick_and_place
 
-    fixtures, seed, k_h, t_y, duration = job
-    op = replace(OperatorParams(), hand_stiffness_N_per_m=k_h, yield_time_s=t_y)
+    fixtures, seed, k_h, t_y, timing, duration = job
+    op = replace(OperatorParams(), hand_stiffness_N_per_m=k_h, yield_time_s=t_y, timing_std=timing)
     m, _ = run_pick_and_place(fixtures=fixtures, seed=seed, duration_s=duration, operator=op)
-    return {"fixtures": fixtures, "seed": seed, "hand_stiffness": k_h, "yield_time": t_y, **{k: m.get(k) for k in _KEYS}}
+    return {
+        "fixtures": fixtures,
+        "seed": seed,
+        "hand_stiffness": k_h,
+        "yield_time": t_y,
+        "timing_std": timing,
+        **{k: m.get(k) for k in _KEYS},
+    }
 
 
 def summarise(rows: list[dict[str, Any]], key: str) -> dict[str, Any]:
@@ -78,16 +90,23 @@ def run_sweep(
     workers: Optional[int] = None,
 ) -> dict[str, Any]:
     """Runs the sweep and writes ``results.json`` and ``results.md`` into ``out``."""
-    jobs: list[tuple[bool, int, float, float, float]] = []
+    jobs: list[tuple[bool, int, float, float, float, float]] = []
+    nominal_timing = 0.05
     for fixtures in (True, False):
         for s in range(seeds):
-            jobs.append((fixtures, s, 200.0, 0.2, duration_s))
+            jobs.append((fixtures, s, 200.0, 0.2, nominal_timing, duration_s))
+    for timing in TIMING_STD:
+        if timing == nominal_timing:
+            continue
+        for fixtures in (True, False):
+            for s in range(seeds):
+                jobs.append((fixtures, s, 200.0, 0.2, timing, duration_s))
     for k_h in STIFFNESS_N_PER_M:
         for t_y in YIELD_TIME_S:
             if (k_h, t_y) == (200.0, 0.2):
                 continue
             for s in range(min(seeds, 3)):
-                jobs.append((True, s, k_h, t_y, duration_s))
+                jobs.append((True, s, k_h, t_y, TIMING_GRID_STD, duration_s))
     rows: list[dict[str, Any]] = []
     n_workers = workers or max(1, (os.cpu_count() or 1))
     bar = None
@@ -110,14 +129,8 @@ def run_sweep(
     return {"rows": rows, "markdown": md}
 
 
-def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
-    nominal = [r for r in rows if r["hand_stiffness"] == 200.0 and r["yield_time"] == 0.2]
-    lines = [
-        f"Nominal operator (hand stiffness 200 N/m, yield time 0.2 s), {seeds} seeds: median [min, max]",
-        "",
-        "| metric | with fixtures | without fixtures |",
-        "|---|---|---|",
-    ]
+def _metric_table(rows: list[dict[str, Any]], title: str) -> list[str]:
+    lines = [title, "", "| metric | with fixtures | without fixtures |", "|---|---|---|"]
     spec = [
         ("demonstrations to autonomy", "demonstrations_to_autonomy", 1.0, 0),
         ("time to autonomy (s)", "time_to_autonomy_s", 1.0, 1),
@@ -134,11 +147,42 @@ def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
         ("simulated / wall time", "real_time_factor", 1.0, 1),
     ]
     for label, key, scale, digits in spec:
-        cells = [_fmt(summarise([r for r in nominal if r["fixtures"] == f], key), scale, digits) for f in (True, False)]
+        cells = [_fmt(summarise([r for r in rows if r["fixtures"] == f], key), scale, digits) for f in (True, False)]
         lines.append(f"| {label} | {cells[0]} | {cells[1]} |")
+    return lines
+
+
+def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
+    def pick(k_h: float, t_y: float, timing: float) -> list[dict[str, Any]]:
+        return [
+            r
+            for r in rows
+            if r["hand_stiffness"] == k_h and r["yield_time"] == t_y and abs(r.get("timing_std", 0.05) - timing) < 1e-12
+        ]
+
+    lines = _metric_table(
+        pick(200.0, 0.2, 0.05),
+        f"Nominal operator (hand stiffness 200 N/m, yield time 0.2 s, timing variation 5 %), {seeds} seeds: median [min, max]",
+    )
+    lines += [""]
+    lines += _metric_table(
+        pick(200.0, 0.2, 0.0),
+        f"Operator who repeats their timing (timing variation 0, otherwise nominal), {seeds} seeds: median [min, max]",
+    )
     lines += [
         "",
-        "Demonstrations to autonomy with fixtures over hand stiffness x yield time (median [min, max], seeds as noted; 'none' = not within the run):",
+        "Demonstrations to autonomy against the operator's timing variation (hand 200 N/m, yield 0.2 s; median [min, max] over the seeds that reached it, (reached/seeds)):",
+        "",
+        "| timing variation | with fixtures | without fixtures |",
+        "|---|---|---|",
+    ]
+    for timing in TIMING_STD:
+        sel = pick(200.0, 0.2, timing)
+        cells = [_fmt(summarise([r for r in sel if r["fixtures"] == f], "demonstrations_to_autonomy"), 1.0, 0) for f in (True, False)]
+        lines.append(f"| {timing * 100:g} % | {cells[0]} | {cells[1]} |")
+    lines += [
+        "",
+        f"Demonstrations to autonomy with fixtures over hand stiffness x yield time (timing variation {TIMING_GRID_STD * 100:g} %; 'none of n' = not within the run):",
         "",
         "| hand stiffness (N/m) | " + " | ".join(f"yield {t:g} s" for t in YIELD_TIME_S) + " |",
         "|---|" + "---|" * len(YIELD_TIME_S),
@@ -146,7 +190,7 @@ def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
     for k_h in STIFFNESS_N_PER_M:
         cells = []
         for t_y in YIELD_TIME_S:
-            sel = [r for r in rows if r["fixtures"] and r["hand_stiffness"] == k_h and r["yield_time"] == t_y]
+            sel = [r for r in pick(k_h, t_y, TIMING_GRID_STD) if r["fixtures"]]
             cells.append(_fmt(summarise(sel, "demonstrations_to_autonomy"), 1.0, 0))
         lines.append(f"| {k_h:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
