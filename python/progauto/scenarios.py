@@ -109,7 +109,7 @@ def sync_task(
     mid = 0.5 * (a + b) + np.array([0.0, 0.0, 0.15])
     p0 = mid + np.array([0.0, -translation_m, 0.0])
     p1 = mid
-    p2 = mid + np.array([translation_m, 0.0, 0.0])
+    p2 = mid + np.array([0.0, translation_m, 0.0])
     q0 = TOOL_DOWN
     q1 = _about_z(math.radians(rotation_deg), TOOL_DOWN)
     fwd = Segment(

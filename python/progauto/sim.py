@@ -211,6 +211,8 @@ def simulate(
     external_clip = np.zeros(6)
     op = Operator(task, params=config.operator, seed=config.seed, modification=config.modification)
     ctrl = Controller(config.params)
+    # Null-space posture: the arm's configuration at the start of the task.
+    ctrl.set_null_space_posture(q_start)
     if config.faults.torque_limits is not None:
         ctrl.set_torque_limits(*config.faults.torque_limits)
     n = spec.n_arm
@@ -291,7 +293,7 @@ def simulate(
                 drop_left -= 1
                 missed += step_dt
             else:
-                ctrl.step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau)
+                ctrl.step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau, q)
                 missed = 0.0
                 ctrl_tau[:] = tau
                 tau += terms.g

@@ -137,6 +137,9 @@ pub struct Params {
     // ---- task-space mapping ----
     /// Joint damping applied in the null space of a redundant arm, N m s/rad.
     pub null_space_damping: f64,
+    /// Joint stiffness toward a rest posture in the null space of a redundant arm (when
+    /// the caller gives one), N m/rad.
+    pub null_space_stiffness: f64,
     /// Smallest eigenvalue accepted for `J M^-1 J^T` (1/kg); below it the inverse is damped
     /// and the singularity flag is raised.
     pub singularity_threshold: f64,
@@ -189,6 +192,7 @@ impl Default for Params {
             recording_capacity: 60_000,
             max_segments: 16,
             null_space_damping: 2.0,
+            null_space_stiffness: 10.0,
             singularity_threshold: 1e-4,
         }
     }
@@ -368,6 +372,7 @@ impl Params {
             });
         }
         non_negative("null_space_damping", self.null_space_damping)?;
+        non_negative("null_space_stiffness", self.null_space_stiffness)?;
         positive("singularity_threshold", self.singularity_threshold)?;
         Ok(())
     }

@@ -119,7 +119,28 @@ pub fn joint_torque<const N: usize>(
     q_dot: &SVector<f64, N>,
     p: &Params,
 ) -> SVector<f64, N> {
-    let tau0 = q_dot * (-p.null_space_damping);
+    joint_torque_with_posture(ts, j, f_tau, q_dot, None, p)
+}
+
+/// As [`joint_torque`], with a null-space posture spring: `(q, q_rest)` adds
+/// `-k_N (q - q_rest)` (`null_space_stiffness`) to the null-space torque. On a redundant
+/// arm a person guiding the tool moves the self-motion freely (damping alone lets the
+/// elbow drift over a teaching session, measured: through the stretched, singular elbow
+/// within two task cycles); the spring keeps the arm near its rest posture without
+/// acting in the task space.
+#[must_use]
+pub fn joint_torque_with_posture<const N: usize>(
+    ts: &TaskSpace<N>,
+    j: &SMatrix<f64, 6, N>,
+    f_tau: &Vector6<f64>,
+    q_dot: &SVector<f64, N>,
+    posture: Option<(&SVector<f64, N>, &SVector<f64, N>)>,
+    p: &Params,
+) -> SVector<f64, N> {
+    let mut tau0 = q_dot * (-p.null_space_damping);
+    if let Some((q, q_rest)) = posture {
+        tau0 -= (q - q_rest) * p.null_space_stiffness;
+    }
     let proj = tau0 - j.transpose() * (ts.j_bar.transpose() * tau0);
     j.transpose() * (f_tau + ts.coupling) + proj
 }

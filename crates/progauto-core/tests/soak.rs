@@ -16,7 +16,11 @@ use progauto_core::{Controller, Mode, Params};
 fn rss_kib() -> usize {
     std::fs::read_to_string("/proc/self/statm")
         .ok()
-        .and_then(|s| s.split_whitespace().nth(1).and_then(|v| v.parse::<usize>().ok()))
+        .and_then(|s| {
+            s.split_whitespace()
+                .nth(1)
+                .and_then(|v| v.parse::<usize>().ok())
+        })
         .map(|pages| pages * 4)
         .unwrap_or(0)
 }
@@ -41,7 +45,11 @@ fn one_hour_of_autonomy_with_modifications() {
     for k in 0..steps {
         let seg = segs[ctrl.last_output().segment.min(1)];
         let (tp, tq) = seg.pose(t_seg);
-        let tv = if t_seg < seg.duration { seg.twist(t_seg) } else { Vector6::zeros() };
+        let tv = if t_seg < seg.duration {
+            seg.twist(t_seg)
+        } else {
+            Vector6::zeros()
+        };
         let mut f_h = Vector6::zeros();
         if pushing > 0 {
             // 10 N sideways for 0.5 s: kappa falls, autonomy is left.
@@ -77,7 +85,11 @@ fn one_hour_of_autonomy_with_modifications() {
             t_seg = 0.0;
         }
         t_seg += dt;
-        if holding && pushing == 0 && t_seg >= seg.duration + 0.3 && !matches!(out.mode, Mode::Autonomous | Mode::Dwell) {
+        if holding
+            && pushing == 0
+            && t_seg >= seg.duration + 0.3
+            && !matches!(out.mode, Mode::Autonomous | Mode::Dwell)
+        {
             ctrl.cue().unwrap();
             t_seg = 0.0;
         }
@@ -91,7 +103,13 @@ fn one_hour_of_autonomy_with_modifications() {
          max ||Q_d| - 1| = {worst_norm:e}, RSS {rss_after_warmup} -> {rss_end} KiB"
     );
     assert!(worst_norm < 1e-12, "|Q_d| drifted by {worst_norm}");
-    assert!(pushes >= 5 && autonomy_entries >= pushes, "pushes {pushes}, autonomy entries {autonomy_entries}");
+    assert!(
+        pushes >= 5 && autonomy_entries >= pushes,
+        "pushes {pushes}, autonomy entries {autonomy_entries}"
+    );
     assert!(ends > 300, "{ends} autonomous segment ends");
-    assert!(rss_end <= rss_after_warmup + 1024, "resident memory grew from {rss_after_warmup} to {rss_end} KiB");
+    assert!(
+        rss_end <= rss_after_warmup + 1024,
+        "resident memory grew from {rss_after_warmup} to {rss_end} KiB"
+    );
 }

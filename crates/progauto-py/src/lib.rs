@@ -573,7 +573,7 @@ params_getters!(
     damping_update_period: u32,
     goal_tolerance_m: f64, goal_tolerance_rad: f64, autonomy_exit_kappa: f64, gripper_dwell_s: f64,
     recording_capacity: usize, max_segments: usize,
-    null_space_damping: f64, singularity_threshold: f64,
+    null_space_damping: f64, null_space_stiffness: f64, singularity_threshold: f64,
 );
 
 #[pymethods]
@@ -1451,6 +1451,8 @@ struct PyController {
     /// `J_bar^T (tau_applied - tau_commanded)` of the last `step_robot`.
     last_clip: Vector6<f64>,
     last_clipped: bool,
+    /// Null-space rest posture (n entries used), if set.
+    posture: Option<([f64; 7], usize)>,
 }
 
 impl PyController {
@@ -1487,6 +1489,7 @@ impl PyController {
         q: Quat,
         f_h: Vector6<f64>,
         x: &JointInputs<N>,
+        q_joint: Option<&SVector<f64, N>>,
         tau_out: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let prm = self.inner.params().clone();
@@ -1504,7 +1507,18 @@ impl PyController {
         // Check the output array before the state changes.
         let mut rw = out_array(py, tau_out, "tau_out", N)?;
         let out = *self.inner.step(dt, &m).map_err(|e| to_py(py, e))?;
-        let tau = core::taskspace::joint_torque(&ts, &x.j, &out.f_tau, &x.qd, &prm);
+        let rest = match (self.posture, q_joint) {
+            (Some((r, n)), Some(_)) if n == N => {
+                Some(SVector::<f64, N>::from_column_slice(&r[..N]))
+            }
+            _ => None,
+        };
+        let posture = match (q_joint, rest.as_ref()) {
+            (Some(qj), Some(r)) => Some((qj, r)),
+            _ => None,
+        };
+        let tau =
+            core::taskspace::joint_torque_with_posture(&ts, &x.j, &out.f_tau, &x.qd, posture, &prm);
         let mut applied = tau;
         let clipped = match N {
             6 => self.limiter6.as_mut().map(|l| {
@@ -1549,6 +1563,7 @@ impl PyController {
             limiter7: None,
             last_clip: Vector6::zeros(),
             last_clipped: false,
+            posture: None,
         })
     }
 
@@ -1604,6 +1619,7 @@ impl PyController {
     /// maps them to ``Lambda_x``, ``C_x`` and ``v = J q_dot``, runs the step, and writes
     /// ``tau = J^T (F_tau + mu_N) + null-space damping`` into ``tau_out`` (gravity is the
     /// caller's).
+    #[pyo3(signature = (dt, p, q, f_h, m, c, j, j_dot, q_dot, tau_out, q_joint=None))]
     fn step_robot(
         &mut self,
         py: Python<'_>,
@@ -1617,6 +1633,7 @@ impl PyController {
         j_dot: &Bound<'_, PyAny>,
         q_dot: &Bound<'_, PyAny>,
         tau_out: &Bound<'_, PyAny>,
+        q_joint: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let pv = vec3(py, p, "p")?;
         let qv = vec4(py, q, "q")?;
@@ -1624,13 +1641,77 @@ impl PyController {
         match dof_of(py, q_dot)? {
             6 => {
                 let x = read_joint::<6>(py, m, c, j, j_dot, q_dot)?;
-                self.robot_step::<6>(py, dt, pv, qv, fv, &x, tau_out)
+                let qj = match q_joint {
+                    Some(o) => {
+                        let mut a = [0.0; 6];
+                        read_vec(py, o, "q_joint", &mut a)?;
+                        Some(SVector::<f64, 6>::from(a))
+                    }
+                    None => None,
+                };
+                self.robot_step::<6>(py, dt, pv, qv, fv, &x, qj.as_ref(), tau_out)
             }
             _ => {
                 let x = read_joint::<7>(py, m, c, j, j_dot, q_dot)?;
-                self.robot_step::<7>(py, dt, pv, qv, fv, &x, tau_out)
+                let qj = match q_joint {
+                    Some(o) => {
+                        let mut a = [0.0; 7];
+                        read_vec(py, o, "q_joint", &mut a)?;
+                        Some(SVector::<f64, 7>::from(a))
+                    }
+                    None => None,
+                };
+                self.robot_step::<7>(py, dt, pv, qv, fv, &x, qj.as_ref(), tau_out)
             }
         }
+    }
+
+    /// Rest posture (n,) rad for the null-space spring of :meth:`step_robot` (stiffness
+    /// ``Params.null_space_stiffness``); used when ``step_robot`` gets ``q_joint``.
+    /// ``None`` removes it.
+    #[pyo3(signature = (q_rest=None))]
+    fn set_null_space_posture(
+        &mut self,
+        py: Python<'_>,
+        q_rest: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<()> {
+        let Some(obj) = q_rest else {
+            self.posture = None;
+            return Ok(());
+        };
+        let n = obj.len().map_err(|_| {
+            shape_error(
+                py,
+                format!(
+                    "`q_rest` must be a 1-D array of 6 or 7 values, got {}",
+                    type_name(obj)
+                ),
+            )
+        })?;
+        if n != 6 && n != 7 {
+            return Err(shape_error(
+                py,
+                format!("`q_rest` must have 6 or 7 entries, got {n}"),
+            ));
+        }
+        let mut a = [0.0; 7];
+        read_vec(py, obj, "q_rest", &mut a[..n])?;
+        if let Some((i, v)) = a[..n]
+            .iter()
+            .enumerate()
+            .find(|(_, v)| !(v.is_finite() && v.abs() <= 100.0))
+        {
+            return Err(to_py(
+                py,
+                core::Error::NonFinite {
+                    argument: "q_rest",
+                    index: i,
+                    value: *v,
+                },
+            ));
+        }
+        self.posture = Some((a, n));
+        Ok(())
     }
 
     /// Per-joint torque and torque-rate limits applied by :meth:`step_robot` (off by
