@@ -98,7 +98,8 @@ def run_sweep(
     for timing in TIMING_STD:
         if timing == nominal_timing:
             continue
-        for fixtures in (True, False):
+        # Without fixtures only at the two ends (the loop diverges there anyway).
+        for fixtures in (True, False) if timing == 0.0 else (True,):
             for s in range(seeds):
                 jobs.append((fixtures, s, 200.0, 0.2, timing, duration_s))
     for k_h in STIFFNESS_N_PER_M:
