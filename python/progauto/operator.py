@@ -99,7 +99,9 @@ Behaviour
   out over ``push_rise_s`` while the impedance takes over on a new intended trajectory
   from the robot's current pose and velocity through the new via point and the rest of
   the segment (duration: the planned one times the remaining share of the path length);
-  the person cues at its end and guides the following segments until the robot is
+  the person does not yield while executing the modified segment (they insist on the new
+  path: yielding to the fixture would undo the modification); the person cues at its
+  end and guides the following segments until the robot is
   autonomous again, then lets go again. If the robot is still autonomous after
   ``push_timeout_s`` of pushing, the person gives up and lets go. A robot that, later,
   runs the old path again is not pushed a second time.
@@ -631,6 +633,7 @@ class Operator:
         self._Dr = P.hand_rot_damping_Nms_per_rad
         self._Ty = P.yield_time_s
         self._gy = P.yield_gain
+        self._insist = False
         self._vref2 = P.yield_speed_ref_m_per_s**2
         self._wref2 = P.yield_rate_ref_rad_per_s**2
         pf = P.pace_force_N
@@ -817,12 +820,15 @@ class Operator:
         quat[0] = q
         self._set_path(MinJerkPath(t_start + plan.fractions * plan.duration_s, pos, quat, stop_at_via=plan.stop_at_via))
         self._t_next = self.path.t1 + plan.dwell_s  # type: ignore[union-attr]
+        # A person imposing a modification insists on the new path: no yielding.
+        self._insist = bool(plan.modified)
         if plan.modified:
             self._mod_pending = False
 
     def _start_modified_rest(self, t: float, p: Sequence[float], q: Sequence[float], v: Sequence[float]) -> None:
         """After the push: from the robot's pose and velocity through the new via point
-        and the rest of the modified segment."""
+        and the rest of the modified segment (without yielding: the person insists)."""
+        self._insist = True
         plan = self.plan(self._cycle, self._segment)
         ins = plan.insert_at
         assert ins is not None
@@ -991,7 +997,7 @@ class Operator:
         self._s_prev = s
         pix, piy, piz, aw, ax, ay, az, vix, viy, viz, wix, wiy, wiz = S
         Ty = self._Ty
-        g = self._gy
+        g = 0.0 if self._insist else self._gy
         if dt != self._alpha_dt:
             self._alpha_dt = dt
             self._alpha = -math.expm1(-dt / Ty)
