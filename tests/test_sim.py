@@ -131,3 +131,34 @@ def test_unreachable_task_is_rejected_before_the_run() -> None:
     task = Task([Segment(via=[(far, q), (near, q)], duration_s=2.0), Segment(via=[(near, q), (far, q)], duration_s=2.0)])
     with pytest.raises(RobotModelError, match="not reachable"):
         simulate(task, SimConfig(duration_s=1.0))
+
+
+def test_practised_operator_reaches_autonomy_with_fixtures() -> None:
+    """Regime: an operator who repeats their timing (timing variation 0), otherwise
+    nominal. Measured over seeds 0-9 in the sweep (README, Results); asserted here on one
+    fixed seed with the bound the sweep supports."""
+    from dataclasses import replace
+
+    from progauto.operator import OperatorParams
+
+    op = replace(OperatorParams(), timing_std=0.0)
+    m, _ = scenarios.run_pick_and_place(fixtures=True, seed=1, duration_s=75.0, operator=op)
+    assert m["demonstrations_to_autonomy"] is not None and m["demonstrations_to_autonomy"] <= 7, m["demonstrations_to_autonomy"]
+    assert m["autonomous_segment_ends"] >= 1
+    # After autonomy the DMP's goal test ends each segment; the robot itself is close.
+    assert m["dmp_goal_error_at_segment_end_m"] < 1e-4
+    assert m["final_position_error_m"] < 0.01
+    assert m["energy_balance_max_J"] <= 0.01
+    assert m["peak_feedforward_N"] < 20.0
+
+
+def test_modification_is_penetrated_relearned() -> None:
+    """Fig. 6: after autonomy a 10 N push; kappa below 0.5 within 0.5 s of the push's
+    start, the fixture penetrated and re-entered, the segment re-fitted from the modified
+    execution (its DMP within 5 mm of it)."""
+    m, _ = scenarios.run_modification(seed=0, duration_s=95.0)
+    assert m["push_start_s"] is not None
+    assert m["kappa_below_half_after_s"] is not None and m["kappa_below_half_after_s"] <= 0.5
+    assert m["fixture_penetrated"] and m["fixture_reentered"]
+    assert m["relearned"]
+    assert m["relearned_path_max_deviation_m"] <= 0.005
