@@ -138,6 +138,10 @@ def _demo(args: argparse.Namespace) -> int:
 
     robot = _check_robot(args)
     op = _operator(args)
+    if args.timing_std is None:
+        # The demo's person repeats their timing (a practised operator); with the nominal
+        # 5 % variation autonomy is not reached within the run (README, Results).
+        op = replace(op, timing_std=0.0)
     out: Path = args.out or Path("runs") / "demo"
     out.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -195,8 +199,8 @@ def _sweep(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="progauto", description="Progressive automation in simulation (MuJoCo + Pinocchio + progauto core).")
     sub = p.add_subparsers(dest="command", required=True)
-    d = sub.add_parser("demo", help="pick-and-place with and without fixtures, side by side")
-    _common(d, duration=70.0)
+    d = sub.add_parser("demo", help="pick-and-place with and without fixtures, side by side (a practised operator: --timing-std 0 unless given)")
+    _common(d, duration=90.0)
     r = sub.add_parser("run", help="one scenario")
     rs = r.add_subparsers(dest="scenario", required=True)
     pp = rs.add_parser("pick-and-place", help="Fig. 5 (Fig. 7 with --no-fixtures)")
