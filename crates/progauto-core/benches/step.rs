@@ -153,23 +153,16 @@ impl Scenario {
         let n = self.outputs.len();
         let count = |m: Mode| self.outputs.iter().filter(|o| o.mode == m).count();
         let inside = self.outputs.iter().filter(|o| o.zeta < 1.0).count();
-        // Replicates the controller's rule for recomputing D from the kappa sequence.
+        // Replicates the controller's rule for recomputing G(Lambda) of D = sqrt(kappa) G + D_0.
         let p = self.ctrl.params();
         let mut age = u32::MAX;
-        let mut dk = -1.0f64;
-        let mut kappa = match self.start {
-            Start::Teach => p.kappa_0,
-            Start::Autonomous => 1.0,
-        };
         let mut due = 0usize;
         for o in &self.outputs {
             if o.mode != Mode::Free && age >= p.damping_update_period {
                 due += 1;
-                dk = kappa;
                 age = 0;
             }
             age = age.saturating_add(1);
-            kappa = o.kappa;
         }
         let last = self.outputs.last().unwrap();
         eprintln!(

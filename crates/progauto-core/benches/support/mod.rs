@@ -51,133 +51,10 @@ pub fn diag_lambda() -> Matrix6<f64> {
     Matrix6::from_diagonal(&Vector6::new(3.0, 3.0, 3.0, 0.05, 0.05, 0.05))
 }
 
-pub fn mj(u: f64) -> f64 {
-    let u = u.clamp(0.0, 1.0);
-    u * u * u * (10.0 - 15.0 * u + 6.0 * u * u)
-}
-
-/// A segment of the test task: from `p0, q0` to `p1, q1` with a sideways bump.
-#[derive(Clone, Copy, Debug)]
-pub struct Seg {
-    pub p0: Vector3<f64>,
-    pub p1: Vector3<f64>,
-    pub q0: Quat,
-    pub q1: Quat,
-    pub bump: Vector3<f64>,
-    pub duration: f64,
-}
-
-impl Seg {
-    pub fn pose(&self, t: f64) -> (Vector3<f64>, Quat) {
-        let s = mj(t / self.duration);
-        let b = (std::f64::consts::PI * s).sin().powi(2);
-        let p = self.p0 + (self.p1 - self.p0) * s + self.bump * b;
-        let rel = quat::log_shortest(&quat::mul(&self.q1, &quat::conj(&self.q0)));
-        let q = quat::mul(&quat::exp(&(rel * s)), &self.q0);
-        (p, q)
-    }
-
-    pub fn twist(&self, t: f64) -> Vector6<f64> {
-        let h = 1e-5;
-        let (pa, qa) = self.pose(t - h);
-        let (pb, qb) = self.pose(t + h);
-        let v = (pb - pa) / (2.0 * h);
-        let w = quat::log_shortest(&quat::mul(&qb, &quat::conj(&qa))) * (2.0 / (2.0 * h));
-        Vector6::new(v[0], v[1], v[2], w[0], w[1], w[2])
-    }
-
-    pub fn reversed(&self) -> Seg {
-        Seg {
-            p0: self.p1,
-            p1: self.p0,
-            q0: self.q1,
-            q1: self.q0,
-            bump: -self.bump,
-            duration: self.duration,
-        }
-    }
-}
-
-/// The two-segment test task of `tests/common` (4 s each: 0.5 m with a bump, 0.3 rad).
-pub fn task() -> [Seg; 2] {
-    let q0 = quat::exp(&Vector3::new(std::f64::consts::FRAC_PI_2, 0.0, 0.0));
-    let q1 = quat::mul(&quat::exp(&(Vector3::new(0.0, 0.0, 1.0) * 0.3)), &q0);
-    let a = Seg {
-        p0: Vector3::new(0.5, -0.25, 0.3),
-        p1: Vector3::new(0.5, 0.25, 0.3),
-        q0,
-        q1,
-        bump: Vector3::new(0.08, 0.0, 0.05),
-        duration: 4.0,
-    };
-    [a, a.reversed()]
-}
-
-/// Rigid body in task space: `Lambda v-dot = F_tau + F_h` (`C_x = 0`, constant `Lambda`).
-pub struct Body {
-    pub p: Vector3<f64>,
-    pub q: Quat,
-    pub v: Vector6<f64>,
-    pub lambda: Matrix6<f64>,
-    lambda_inv: Matrix6<f64>,
-}
-
-impl Body {
-    pub fn new(p: Vector3<f64>, q: Quat, lambda: Matrix6<f64>) -> Self {
-        Self {
-            p,
-            q,
-            v: Vector6::zeros(),
-            lambda,
-            lambda_inv: lambda.try_inverse().expect("Lambda invertible"),
-        }
-    }
-
-    pub fn measurement(&self, f_h: Vector6<f64>) -> Measurement {
-        Measurement {
-            p: self.p,
-            q: self.q,
-            v: self.v,
-            f_h,
-            lambda: self.lambda,
-            c_x: Matrix6::zeros(),
-        }
-    }
-
-    /// Semi-implicit Euler with the exponential map.
-    pub fn integrate(&mut self, f: &Vector6<f64>, dt: f64) {
-        let acc = self.lambda_inv * f;
-        self.v += acc * dt;
-        self.p += Vector3::new(self.v[0], self.v[1], self.v[2]) * dt;
-        let w = Vector3::new(self.v[3], self.v[4], self.v[5]);
-        self.q = quat::mul(&quat::exp(&(w * (dt / 2.0))), &self.q);
-    }
-}
-
-/// A person's hand: impedance toward a target pose.
-#[allow(clippy::too_many_arguments)]
-pub fn hand_wrench(
-    body: &Body,
-    target_p: &Vector3<f64>,
-    target_q: &Quat,
-    target_v: &Vector6<f64>,
-    k: f64,
-    d: f64,
-    kr: f64,
-    dr: f64,
-) -> Vector6<f64> {
-    let ep = target_p - body.p;
-    let er = quat::log_shortest(&quat::mul(target_q, &quat::conj(&body.q))) * 2.0;
-    let dv = target_v - body.v;
-    Vector6::new(
-        k * ep[0] + d * dv[0],
-        k * ep[1] + d * dv[1],
-        k * ep[2] + d * dv[2],
-        kr * er[0] + dr * dv[3],
-        kr * er[1] + dr * dv[4],
-        kr * er[2] + dr * dv[5],
-    )
-}
+#[path = "../../tests/common/mod.rs"]
+#[allow(dead_code)]
+mod common;
+pub use common::{hand_wrench, mj, task, Body, Seg};
 
 /// The simulated teaching environment of `tests/common::teach`, split around the step so
 /// that a caller can time `Controller::step` alone: the person (hand stiffness `k`, N/m)
@@ -202,7 +79,7 @@ impl Teacher {
         let segs = task();
         Self {
             segs,
-            body: Body::new(segs[0].p0, segs[0].q0, lambda),
+            body: Body::with_lambda(segs[0].p0, segs[0].q0, lambda),
             t_seg: 0.0,
             holding: true,
             k,
@@ -216,7 +93,7 @@ impl Teacher {
     /// Puts the body back at the task's start, at rest, the person holding.
     pub fn restart(&mut self) {
         let l = self.body.lambda;
-        self.body = Body::new(self.segs[0].p0, self.segs[0].q0, l);
+        self.body = Body::with_lambda(self.segs[0].p0, self.segs[0].q0, l);
         self.t_seg = 0.0;
         self.holding = true;
         self.f_h = Vector6::zeros();

@@ -76,15 +76,27 @@ pub struct Body {
     pub q: Quat,
     pub v: Vector6<f64>,
     pub lambda: Matrix6<f64>,
+    lambda_inv: Matrix6<f64>,
 }
 
 impl Body {
+    /// Diagonal Lambda: 3 kg, 0.05 kg m^2.
     pub fn new(p: Vector3<f64>, q: Quat) -> Self {
+        Self::with_lambda(
+            p,
+            q,
+            Matrix6::from_diagonal(&Vector6::new(3.0, 3.0, 3.0, 0.05, 0.05, 0.05)),
+        )
+    }
+
+    /// Any constant, invertible Lambda (the benches use an arm-like dense one).
+    pub fn with_lambda(p: Vector3<f64>, q: Quat, lambda: Matrix6<f64>) -> Self {
         Self {
             p,
             q,
             v: Vector6::zeros(),
-            lambda: Matrix6::from_diagonal(&Vector6::new(3.0, 3.0, 3.0, 0.05, 0.05, 0.05)),
+            lambda,
+            lambda_inv: lambda.try_inverse().expect("Lambda invertible"),
         }
     }
 
@@ -101,7 +113,7 @@ impl Body {
 
     /// Semi-implicit Euler with the exponential map.
     pub fn integrate(&mut self, f: &Vector6<f64>, dt: f64) {
-        let acc = self.lambda.try_inverse().unwrap() * f;
+        let acc = self.lambda_inv * f;
         self.v += acc * dt;
         self.p += Vector3::new(self.v[0], self.v[1], self.v[2]) * dt;
         let w = Vector3::new(self.v[3], self.v[4], self.v[5]);
@@ -110,6 +122,7 @@ impl Body {
 }
 
 /// A person's hand: impedance toward a target pose.
+#[allow(clippy::too_many_arguments)]
 pub fn hand_wrench(
     body: &Body,
     target_p: &Vector3<f64>,
