@@ -549,6 +549,17 @@ def core_section(core: dict[str, Any] | None, py_default_period: int | None) -> 
                  t_ns(r["p99_ns"]), t_ns(r["max_ns"]), f"{r['median_ns'] / n:.0f} ns"]
             )
         md += table(["length", "samples", "median", "p99", "max", "per sample"], rows) + "\n\n"
+        k10 = "dmp_fit_length/10s"
+        if k10 in b:
+            ok = b[k10]["median_ns"] <= 1e6
+            md += (
+                f"Goal (issue 2): a fit of a 10 s, 1 kHz demonstration at the chosen N in <= 1 ms: "
+                f"{t_ns(b[k10]['median_ns'])}, {met(ok)}. Where it goes (callgrind, benches/core_report.md): "
+                "four LWR backfitting passes over 11 kernels per sample (about 60 %), the kernel exps and "
+                "quaternion logs of the discrete-consistent targets; three passes would save a quarter at "
+                "6.8 instead of 3.6 um RMS.\n\n"
+            )
+            goals.append(["DMP fit of a 10 s demonstration <= 1 ms (issue 2)", t_ns(b[k10]["median_ns"]), met(ok)])
         if len(xs) >= 2:
             mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
             slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
