@@ -555,7 +555,7 @@ def core_section(core: dict[str, Any] | None, py_default_period: int | None) -> 
             md += (
                 f"Goal (issue 2): a fit of a 10 s, 1 kHz demonstration at the chosen N in <= 1 ms: "
                 f"{t_ns(b[k10]['median_ns'])}, {met(ok)}. Where it goes (callgrind, benches/core_report.md): "
-                "four LWR backfitting passes over 11 kernels per sample (about 60 %), the kernel exps and "
+                "the four LWR backfitting passes over 11 kernels per sample (38 % of the instructions), the 11 kernel exps per sample (15 %) and "
                 "quaternion logs of the discrete-consistent targets; three passes would save a quarter at "
                 "6.8 instead of 3.6 um RMS.\n\n"
             )
