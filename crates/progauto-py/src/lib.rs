@@ -1360,6 +1360,19 @@ fn read_joint<const N: usize>(
     Ok(x)
 }
 
+/// The optional joint positions of `step_robot` (`q_joint`), N entries.
+fn read_joint_positions<const N: usize>(
+    py: Python<'_>,
+    q_joint: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Option<SVector<f64, N>>> {
+    let Some(obj) = q_joint else {
+        return Ok(None);
+    };
+    let mut v = SVector::<f64, N>::zeros();
+    read_vec(py, obj, "q_joint", v.as_mut_slice())?;
+    Ok(Some(v))
+}
+
 fn dof_of(py: Python<'_>, qd: &Bound<'_, PyAny>) -> PyResult<usize> {
     let n = qd.len().map_err(|_| {
         shape_error(
@@ -1641,26 +1654,12 @@ impl PyController {
         match dof_of(py, q_dot)? {
             6 => {
                 let x = read_joint::<6>(py, m, c, j, j_dot, q_dot)?;
-                let qj = match q_joint {
-                    Some(o) => {
-                        let mut a = [0.0; 6];
-                        read_vec(py, o, "q_joint", &mut a)?;
-                        Some(SVector::<f64, 6>::from(a))
-                    }
-                    None => None,
-                };
+                let qj = read_joint_positions::<6>(py, q_joint)?;
                 self.robot_step::<6>(py, dt, pv, qv, fv, &x, qj.as_ref(), tau_out)
             }
             _ => {
                 let x = read_joint::<7>(py, m, c, j, j_dot, q_dot)?;
-                let qj = match q_joint {
-                    Some(o) => {
-                        let mut a = [0.0; 7];
-                        read_vec(py, o, "q_joint", &mut a)?;
-                        Some(SVector::<f64, 7>::from(a))
-                    }
-                    None => None,
-                };
+                let qj = read_joint_positions::<7>(py, q_joint)?;
                 self.robot_step::<7>(py, dt, pv, qv, fv, &x, qj.as_ref(), tau_out)
             }
         }
