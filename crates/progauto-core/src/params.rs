@@ -56,13 +56,16 @@ pub struct Params {
     /// Integration of (7): see [`SyncLaw`].
     pub sync_law: SyncLaw,
     /// Gain `g_v` of the relative-speed term added to (8) (see `sync::xi_with_speed`),
-    /// dimensionless; 0 gives the paper's (8) exactly.
+    /// dimensionless; 0 gives the paper's (8) exactly. Default 1.
     pub sync_speed_gain: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
     /// `1/max_phase_accel` s, so the reference decelerates at most about
-    /// `max_phase_accel * |v_nominal|`.
+    /// `max_phase_accel * |v_nominal|`. Default 0.5/s (0.15 m/s^2 at 0.3 m/s): with the
+    /// speed term of `sync_speed_gain` it keeps the closed loop stable without fixtures
+    /// (measured; see `sync::xi_with_speed`); 4/s follows a person faster but diverges
+    /// there.
     pub max_phase_accel: f64,
 
     // ---- virtual fixture (12)-(23) ----
@@ -160,9 +163,9 @@ impl Default for Params {
             deadband_orientation_rad: 5f64.to_radians(),
             sync_weights: None,
             sync_law: SyncLaw::PhaseRate,
-            sync_speed_gain: 0.0,
+            sync_speed_gain: 1.0,
             max_speedup: 2.0,
-            max_phase_accel: 4.0,
+            max_phase_accel: 0.5,
             r_bar: 0.02,
             theta_bar: 10f64.to_radians(),
             k_vf: 0.1,

@@ -143,8 +143,8 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
     1.0 + p.n_y * dot
 }
 
-/// `xi` of (8) plus an optional relative-speed term (a departure from the paper, off by
-/// default: `sync_speed_gain = 0` gives (8) exactly):
+/// `xi` of (8) plus a relative-speed term (a departure from the paper, on by default;
+/// `sync_speed_gain = 0` gives (8) exactly):
 ///
 /// ```text
 /// xi = 1 + n_y x~_db^T M v_d + g_v (v~^T M v_d) / (v_d^T M v_d + M_p v_ref^2)
@@ -161,10 +161,12 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
 /// the quantity the phase rate can actually change. It vanishes when the robot moves
 /// with the reference, so it does not shift the equilibrium of (7) near `tau_s`, and it
 /// leaves (30), hence Theorem 1, untouched. `v_ref` = 1 cm/s keeps it bounded as the
-/// DMP pauses. Measured in the pick-and-place simulation (80 s, seeds 0 and 1): with
-/// fixtures and 2 % operator timing variation autonomy came in 5 and 7 demonstrations with
-/// gain 1 against 6 and none with the paper's (8); without fixtures neither setting kept
-/// the loop from diverging over the cycles, so it is not a cure and stays off by default.
+/// DMP pauses. Measured in the pick-and-place simulation (90 s, practised operator, seeds 0
+/// and 1): the paper's (8) with `max_phase_accel` 4/s diverges without fixtures (peak
+/// feedforward in the MN); gain 1 with 4/s still drifts (3-11 cm RMS); gain 1 with
+/// `max_phase_accel` 0.5/s (the defaults) is stable without fixtures and reaches autonomy
+/// in 5-6 demonstrations, 4 with fixtures (0.5/s alone, without this term, still
+/// diverges). The price of 0.5/s: a pause from nominal speed takes 2 s.
 #[must_use]
 pub fn xi_with_speed(
     x_err: &Vector6<f64>,

@@ -9,6 +9,16 @@ use progauto_core::dmp::CartesianDmp;
 use progauto_core::skill::{Skill, SkillSegment, SKILL_FORMAT_VERSION};
 use progauto_core::{Controller, Mode, Params};
 
+/// The synchronisation law's own tracking, with the fast phase-acceleration bound of
+/// 4/s (the default, 0.5/s, trades responsiveness for the stability of the closed loop
+/// without fixtures: `pushed_backwards_at_the_default_bound_...` covers it).
+fn fast() -> Params {
+    Params {
+        max_phase_accel: 4.0,
+        ..Params::default()
+    }
+}
+
 fn guided_controller(params: Params) -> (Controller, Seg) {
     let seg = task()[0];
     let n = (seg.duration * 1000.0) as usize + 1;
@@ -66,7 +76,7 @@ fn replay(
 #[test]
 fn tau_follows_a_slower_and_a_faster_person() {
     for factor in [1.3, 0.7] {
-        let (mut c, seg) = guided_controller(Params::default());
+        let (mut c, seg) = guided_controller(fast());
         let d = seg.duration * factor;
         let log = replay(&mut c, &seg, |t| t / factor, d);
         // In the middle half of the motion tau/tau_s settles near the factor.
@@ -95,7 +105,7 @@ fn without_synchronisation_the_dmp_falls_out_of_step() {
 
 #[test]
 fn pushed_backwards_the_dmp_pauses_then_resumes() {
-    let (mut c, seg) = guided_controller(Params::default());
+    let (mut c, seg) = guided_controller(fast());
     // Forward to mid-path (2 s), back to 1 s of path over 1.5 s, forward again to the end.
     let s_of_t = |t: f64| {
         if t < 2.0 {
@@ -122,8 +132,37 @@ fn pushed_backwards_the_dmp_pauses_then_resumes() {
 }
 
 #[test]
-fn paused_dmp_stays_paused_across_the_path_and_resumes_along_it() {
+fn pushed_backwards_at_the_default_bound_the_dmp_pauses_then_resumes() {
     let (mut c, seg) = guided_controller(Params::default());
+    // Forward to mid-path (2 s), back to 1 s of path over 3 s, forward again to the end.
+    // (A pause from nominal speed takes 1/max_phase_accel = 2 s with the defaults.)
+    let s_of_t = |t: f64| {
+        if t < 2.0 {
+            t
+        } else if t < 5.0 {
+            2.0 - (t - 2.0) / 3.0
+        } else {
+            1.0 + (t - 5.0)
+        }
+    };
+    let log = replay(&mut c, &seg, s_of_t, 12.0);
+    // During the last second of the backward motion the phase barely moves.
+    let a = log[4000].2;
+    let b = log[5000].2;
+    assert!(
+        (a - b).abs() < 0.01 * a,
+        "phase moved from {a} to {b} while pushed back"
+    );
+    // Once moving forward the DMP resumes and reaches the end of its motion.
+    let end = log.last().unwrap().2;
+    assert!(end < b * 0.7, "phase {end} after resuming from {b}");
+    let final_err = log.last().unwrap().1;
+    assert!(final_err < 0.02, "final error {final_err}");
+}
+
+#[test]
+fn paused_dmp_stays_paused_across_the_path_and_resumes_along_it() {
+    let (mut c, seg) = guided_controller(fast());
     let dt = 1e-3;
     // Follow the path for 1.5 s, then move perpendicular to it (z) for 1 s, then
     // continue along the path.
