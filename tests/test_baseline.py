@@ -40,6 +40,13 @@ RTOL = 1e-9
 F_FLOOR = 1e-3
 
 _M6 = progauto.Params().m6
+
+
+def _params(**kw: object) -> progauto.Params:
+    """The sessions were designed around the fast phase-acceleration bound (4/s): deep
+    pauses and the speed-up bound within a few seconds. The agreement itself holds for any
+    parameters; the defaults (0.5/s, the relative-speed term) are exercised by `defaults` below."""
+    return progauto.Params(**{"max_phase_accel": 4.0, "sync_speed_gain": 0.0, **kw})  # type: ignore[arg-type]
 _POSITION_ONLY = [float(_M6[0])] * 3 + [0.0] * 3
 
 #: name -> (keyword arguments of record_guided, what the session must exercise)
@@ -50,27 +57,29 @@ SESSIONS: dict[str, dict[str, Any]] = {
     "fast_person": dict(push_at=None, duration=1.5),
     # Stiff (kappa ~0.5-0.7) with an almost empty tank: beta_r < 1, K and D active.
     "stiff_low_tank": dict(
-        params=progauto.Params(kappa_0=0.6, x_t0=0.03),
+        params=_params(kappa_0=0.6, x_t0=0.03),
         push_at=None,
         duration=2.0,
         offset=(0.0, 0.0, 0.002),
     ),
     # Eq. (7) as printed, D recomputed every 10 cycles.
     "printed_law_period10": dict(
-        params=progauto.Params(sync_law="printed", damping_update_period=10, kappa_0=0.3),
+        params=_params(sync_law="printed", damping_update_period=10, kappa_0=0.3),
         push_at=None,
         duration=2.0,
     ),
     # kappa reaches 1 (Autonomous) and falls back below 0.8 (Guided).
     "autonomy": dict(
-        params=progauto.Params(kappa_0=0.95), push_at=None, duration=2.0, offset=(0.0, 0.0, 0.0)
+        params=_params(kappa_0=0.95), push_at=None, duration=2.0, offset=(0.0, 0.0, 0.0)
     ),
     # A 25 N push through the fixture (zeta up to ~19) that pauses the DMP.
     "push": dict(),
-    "push_stiff_low_tank": dict(params=progauto.Params(kappa_0=0.5, x_t0=0.02)),
+    # The shipped defaults: phase acceleration 0.5/s and the relative-speed term in xi.
+    "defaults": dict(params=progauto.Params()),
+    "push_stiff_low_tank": dict(params=_params(kappa_0=0.5, x_t0=0.02)),
     # Fixtures off, position-only synchronisation, a much slower person (long pause).
     "no_fixture_position_only": dict(
-        params=progauto.Params(fixtures_enabled=False, sync_weights=_POSITION_ONLY),
+        params=_params(fixtures_enabled=False, sync_weights=_POSITION_ONLY),
         push_at=None,
         duration=2.6,
     ),
@@ -82,7 +91,7 @@ FREE_RUNNING = ["slow_person", "fast_person", "stiff_low_tank", "printed_law_per
 @pytest.fixture(scope="module")
 def skill_json() -> str:
     return session.teach(
-        progauto.Params(), session.arm_like_lambda(), session.small_c_x(), session.Task()
+        _params(), session.arm_like_lambda(), session.small_c_x(), session.Task()
     )
 
 
@@ -104,6 +113,8 @@ def check_exercised(name: str, s: session.Session) -> None:
     assert all(m in ("Guided", "Autonomous") for m in s.modes), set(s.modes)
     tau = s.signal("tau").ravel()
     tau_s = s.dmp.tau_s
+    if name == "defaults":
+        assert s.params.sync_speed_gain > 0.0 and s.params.max_phase_accel < 1.0
     if name == "slow_person":
         assert tau.max() > 2.0 * tau_s  # a pause
     if name == "fast_person":
