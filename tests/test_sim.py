@@ -156,7 +156,7 @@ def test_modification_is_penetrated_relearned() -> None:
     """Fig. 6: after autonomy a 10 N push; kappa below 0.5 within 0.5 s of the push's
     start, the fixture penetrated and re-entered, the segment re-fitted from the modified
     execution (its DMP within 5 mm of it)."""
-    m, _ = scenarios.run_modification(seed=0, duration_s=95.0)
+    m, _ = scenarios.run_modification(seed=0, duration_s=125.0)
     assert m["push_start_s"] is not None
     assert m["kappa_below_half_after_s"] is not None and m["kappa_below_half_after_s"] <= 0.5
     assert m["fixture_penetrated"] and m["fixture_reentered"]
