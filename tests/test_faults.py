@@ -100,12 +100,15 @@ def test_torque_limits_hold_and_the_accounting_stays_honest() -> None:
     """Per-joint torque and torque-rate limits (1000 N m/s as on common torque-controlled
     arms): they hold, and what they clip is counted as a wrench the controller did not
     command, so the energy balance stays at discretisation level."""
-    max_t = np.full(7, 4.0)  # tight, so that the limits do clip
+    max_t = np.full(7, 1.5)  # tight, so that the limits do clip
     max_r = np.full(7, 1000.0)
+    _, free = _run(Faults(), duration=13.0)
+    # Without limits the controller asks for more than the limit: the test can fail.
+    assert np.abs(free.controller_torque[1000:]).max() > 1.5
     m, res = _run(Faults(torque_limits=(max_t, max_r)), duration=13.0)
     _sane(m, res)
     ctrl_tau = res.controller_torque[1000:]  # once teaching runs
-    assert np.abs(ctrl_tau).max() <= 4.0 + 1e-9
+    assert np.abs(ctrl_tau).max() <= 1.5 + 1e-9
     assert np.abs(np.diff(ctrl_tau, axis=0)).max() <= 1000.0 * 0.001 + 1e-9
     r, keep = energy_residuals(res)
     assert float(np.clip(r[keep], 0, None).sum()) <= 0.02
