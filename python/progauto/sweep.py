@@ -73,6 +73,8 @@ def summarise(rows: list[dict[str, Any]], key: str) -> dict[str, Any]:
 
 
 def _fmt(s: dict[str, Any], scale: float = 1.0, digits: int = 1) -> str:
+    if s["n"] == 0:
+        return "not run"
     if not s.get("reached"):
         return f"none of {s['n']}"
     txt = f"{s['median'] * scale:.{digits}f} [{s['min'] * scale:.{digits}f}, {s['max'] * scale:.{digits}f}]"
