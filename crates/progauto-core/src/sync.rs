@@ -161,8 +161,10 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
 /// the quantity the phase rate can actually change. It vanishes when the robot moves
 /// with the reference, so it does not shift the equilibrium of (7) near `tau_s`, and it
 /// leaves (30), hence Theorem 1, untouched. `v_ref` = 1 cm/s keeps it bounded as the
-/// DMP pauses. Measured in the pick-and-place simulation (90 s, practised operator, seeds 0
-/// and 1): the paper's (8) with `max_phase_accel` 4/s diverges without fixtures (peak
+/// DMP pauses. Measured in a one-off study of the pick-and-place simulation (90 s,
+/// practised operator, seeds 0 and 1; `scenarios.run_pick_and_place(params=Params(...))`,
+/// no shipped command; the defaults' figures over 10 seeds are in the README, from
+/// `progauto sweep`): the paper's (8) with `max_phase_accel` 4/s diverges without fixtures (peak
 /// feedforward in the MN); gain 1 with 4/s still drifts (3-11 cm RMS); gain 1 with
 /// `max_phase_accel` 0.5/s (the defaults) is stable without fixtures and reaches autonomy
 /// in 5-6 demonstrations, 4 with fixtures (0.5/s alone, without this term, still

@@ -28,11 +28,7 @@ fn teaching_reaches_autonomy_and_repeats_alone() {
     );
     let last = s.outputs.last().unwrap();
     assert!(matches!(last.mode, Mode::Autonomous | Mode::Dwell));
-    // The robot itself ends each autonomous segment near the DMP goal.
-    let segs = task();
-    let goal = segs[1].p1;
     assert!(s.body.p.iter().all(|v| v.is_finite()));
-    let _ = goal;
 }
 
 #[test]

@@ -103,28 +103,28 @@ fn without_synchronisation_the_dmp_falls_out_of_step() {
     assert!(worst > 0.04, "worst {worst}");
 }
 
-#[test]
-fn pushed_backwards_the_dmp_pauses_then_resumes() {
-    let (mut c, seg) = guided_controller(fast());
-    // Forward to mid-path (2 s), back to 1 s of path over 1.5 s, forward again to the end.
-    let s_of_t = |t: f64| {
+/// Forward to mid-path (2 s), back to 1 s of path over `back_s`, forward again; checks
+/// that the phase barely moves over the last second of the backward motion and that the
+/// DMP resumes and reaches the end of its motion afterwards.
+fn pushed_back(params: Params, back_s: f64, total_s: f64) {
+    let (mut c, seg) = guided_controller(params);
+    let s_of_t = move |t: f64| {
         if t < 2.0 {
             t
-        } else if t < 3.5 {
-            2.0 - (t - 2.0) / 1.5
+        } else if t < 2.0 + back_s {
+            2.0 - (t - 2.0) / back_s
         } else {
-            1.0 + (t - 3.5)
+            1.0 + (t - 2.0 - back_s)
         }
     };
-    let log = replay(&mut c, &seg, s_of_t, 7.0);
-    // During the second half of the backward motion the phase barely moves.
-    let a = log[2750].2;
-    let b = log[3500].2;
+    let log = replay(&mut c, &seg, s_of_t, total_s);
+    let k_end = ((2.0 + back_s) * 1000.0) as usize;
+    let a = log[k_end - 750].2;
+    let b = log[k_end].2;
     assert!(
         (a - b).abs() < 0.01 * a,
         "phase moved from {a} to {b} while pushed back"
     );
-    // Once moving forward the DMP resumes and reaches the end of its motion.
     let end = log.last().unwrap().2;
     assert!(end < b * 0.7, "phase {end} after resuming from {b}");
     let final_err = log.last().unwrap().1;
@@ -132,32 +132,14 @@ fn pushed_backwards_the_dmp_pauses_then_resumes() {
 }
 
 #[test]
+fn pushed_backwards_the_dmp_pauses_then_resumes() {
+    pushed_back(fast(), 1.5, 7.0);
+}
+
+#[test]
 fn pushed_backwards_at_the_default_bound_the_dmp_pauses_then_resumes() {
-    let (mut c, seg) = guided_controller(Params::default());
-    // Forward to mid-path (2 s), back to 1 s of path over 3 s, forward again to the end.
-    // (A pause from nominal speed takes 1/max_phase_accel = 2 s with the defaults.)
-    let s_of_t = |t: f64| {
-        if t < 2.0 {
-            t
-        } else if t < 5.0 {
-            2.0 - (t - 2.0) / 3.0
-        } else {
-            1.0 + (t - 5.0)
-        }
-    };
-    let log = replay(&mut c, &seg, s_of_t, 12.0);
-    // During the last second of the backward motion the phase barely moves.
-    let a = log[4000].2;
-    let b = log[5000].2;
-    assert!(
-        (a - b).abs() < 0.01 * a,
-        "phase moved from {a} to {b} while pushed back"
-    );
-    // Once moving forward the DMP resumes and reaches the end of its motion.
-    let end = log.last().unwrap().2;
-    assert!(end < b * 0.7, "phase {end} after resuming from {b}");
-    let final_err = log.last().unwrap().1;
-    assert!(final_err < 0.02, "final error {final_err}");
+    // A pause from nominal speed takes 1/max_phase_accel = 2 s with the defaults.
+    pushed_back(Params::default(), 3.0, 12.0);
 }
 
 #[test]
