@@ -51,6 +51,12 @@ def test_dropped_cycles_up_to_20(baseline: tuple[dict, object]) -> None:
     jump = np.abs(tau[k + 21] - tau[k - 1]).max()
     assert jump < 5.0, f"torque jumped by {jump} N m after the gap"
     assert abs(m["rms_tracking_error_m"] - baseline[0]["rms_tracking_error_m"]) < 2e-3
+    # The controller caught up the whole 21 ms: 5 ms after the gap the phase is where the
+    # run without the fault has it (mutation: passing the nominal 1 ms after the gap
+    # leaves the phase 20 ms behind, a difference the size of `advance`).
+    phase, phase_base = res.log["phase"], baseline[1].log["phase"]
+    advance = abs(phase_base[k + 25] - phase_base[k + 5])
+    assert abs(phase[k + 25] - phase_base[k + 25]) < 0.1 * advance
 
 
 def test_dt_jitter_50_percent(baseline: tuple[dict, object]) -> None:
@@ -82,17 +88,40 @@ def test_stale_wrench_estimate() -> None:
     f = res.log["f_h"]
     k = int(round(11.5 / 0.001))
     assert np.all(f[k + 1 : k + 498] == f[k + 1])  # frozen (the first index may fall either side of t0)
+    # ... at the value the sensor read when it froze (the person is pushing then), not at
+    # zero or at some other value: 1 ms before, the reading was within a few mN of it.
+    assert np.linalg.norm(f[k + 1, :3]) > 0.1
+    assert np.linalg.norm(f[k + 1] - f[k - 1]) < 0.02
     assert m["energy_balance_max_J"] <= 0.02
 
 
 def test_operator_lets_go_mid_demonstration() -> None:
-    """The person lets go in the middle of the second (guided) demonstration: with kappa
-    near 0 the robot coasts to rest under the damping; nothing is commanded beyond the
-    reference's feedforward, the record stays sane."""
-    m, res = _run(Faults(let_go_at_s=12.0), duration=16.0)
+    """The person lets go in the middle of the second (guided) demonstration, kappa near
+    0. The robot carries on along the reference: the damping D acts on v - v'_d, with the
+    feedforward, so it is drawn along the DMP, not stopped where it was let go; with no
+    force on it kappa rises; the robot comes to rest at the segment's goal. Nothing
+    jumps, the record stays sane."""
+    t_go = 12.0
+    m, res = _run(Faults(let_go_at_s=t_go), duration=16.0)
     _sane(m, res)
+    log = res.log
+    k = int(round(t_go / 0.001))
+    # Nobody pushes: the sensor reads the tare residual only.
+    assert np.linalg.norm(log["f_h"][k + 1 :, :3], axis=1).max() < 0.5
+    kappa = log["kappa"][k + 1 :]
+    assert (np.diff(kappa) >= -1e-12).all(), "kappa fell with nobody pushing"
+    assert kappa[-1] > kappa[0] + 0.02
+    err = np.linalg.norm(log["x_err"][k:, :3], axis=1)
+    assert err.max() < pa.Params().r_bar, "left the fixture after being let go"
     v_end = np.linalg.norm(res.robot_v[-1, :3])
     assert v_end < 0.05, f"still moving at {v_end} m/s"
+    # Drawn along: the robot covers the reference's path after the let-go (a robot that
+    # stopped where it was let go would cover none of it).
+    p_d = log["p_d"][k:]
+    ref_travel = np.linalg.norm(p_d[-1] - p_d[0])
+    robot_travel = np.linalg.norm(res.robot_p[len(log) - 1] - res.robot_p[k])
+    assert ref_travel > 0.05
+    assert abs(robot_travel - ref_travel) < 0.1 * ref_travel
     assert m["energy_balance_max_J"] <= 0.02
 
 

@@ -246,3 +246,46 @@ fn loaded_skill_runs_autonomously() {
     }
     assert!(ends >= 2, "{ends} segment ends");
 }
+
+/// Every integrator of the step (phase clock, DMP, tank, kappa) takes the dt it is given:
+/// one 2 ms step moves each state as far as two 1 ms steps with the same measurement, to
+/// first order. This is what the dropped-cycle and dt-jitter faults rely on (README,
+/// "Safety"). A step that integrated any of them with a fixed 1 ms would move it half as
+/// far (mutations tried: the tank and the DMP advanced with a constant 1 ms; each fails
+/// here, the tank one did not fail the closed-loop jitter test, whose tank flows are tiny).
+#[test]
+fn integrators_take_the_dt_they_are_given() {
+    let s = teach(
+        Controller::new(Params::default()).unwrap(),
+        250.0,
+        10.5, // cycle 0 is 2 x (4 s + 0.3 s dwell): 1.9 s into the first guided segment
+        false,
+    );
+    let mut body = s.body;
+    assert_eq!(s.ctrl.last_output().mode, Mode::Guided);
+    // Off the reference, moving, pushed a little: every flow is non-zero.
+    body.p += nalgebra::Vector3::new(0.004, -0.003, 0.002);
+    body.v += Vector6::new(0.05, 0.02, -0.03, 0.1, -0.05, 0.02);
+    let m = body.measurement(Vector6::new(1.0, -0.5, 0.3, 0.05, 0.0, -0.02));
+    let before = *s.ctrl.last_output();
+    let mut once = s.ctrl.clone();
+    let mut twice = s.ctrl;
+    let a = *once.step(2e-3, &m).unwrap();
+    twice.step(1e-3, &m).unwrap();
+    let b = *twice.step(1e-3, &m).unwrap();
+    let fields: [(&str, fn(&progauto_core::Output) -> f64); 4] = [
+        ("phase", |o| o.phase),
+        ("tau", |o| o.tau),
+        ("x_t", |o| o.x_t),
+        ("kappa", |o| o.kappa),
+    ];
+    for (name, get) in fields {
+        let da = get(&a) - get(&before);
+        let db = get(&b) - get(&before);
+        assert!(db.abs() > 1e-9, "{name} did not move ({db})");
+        assert!(
+            (da - db).abs() <= 0.1 * db.abs(),
+            "{name}: one 2 ms step moved it by {da}, two 1 ms steps by {db}"
+        );
+    }
+}
