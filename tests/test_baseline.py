@@ -46,7 +46,7 @@ def _params(**kw: object) -> progauto.Params:
     """The sessions were designed around the fast phase-acceleration bound (4/s): deep
     pauses and the speed-up bound within a few seconds. The agreement itself holds for any
     parameters; the defaults (0.5/s, the relative-speed term) are exercised by `defaults` below."""
-    return progauto.Params(**{"max_phase_accel": 4.0, "sync_speed_gain": 0.0, **kw})  # type: ignore[arg-type]
+    return progauto.Params(**{"max_phase_accel": 4.0, "sync_speed_gain": 0.0, "sync_offset_rate": 0.0, **kw})  # type: ignore[arg-type]
 _POSITION_ONLY = [float(_M6[0])] * 3 + [0.0] * 3
 
 #: name -> (keyword arguments of record_guided, what the session must exercise)

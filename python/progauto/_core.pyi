@@ -56,6 +56,7 @@ class Params:
         max_speedup: float = ...,
         max_phase_accel: float = ...,
         sync_speed_gain: float = ...,
+        sync_offset_rate: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -106,6 +107,7 @@ class Params:
         max_speedup: float = ...,
         max_phase_accel: float = ...,
         sync_speed_gain: float = ...,
+        sync_offset_rate: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -178,6 +180,8 @@ class Params:
     def max_phase_accel(self) -> float: ...
     @property
     def sync_speed_gain(self) -> float: ...
+    @property
+    def sync_offset_rate(self) -> float: ...
     @property
     def r_bar(self) -> float: ...
     @property

@@ -109,18 +109,10 @@ def run_metrics(res: "SimResult") -> dict[str, Any]:
     m["kappa_max"] = float(kap.max())
     # Autonomous segment ends: the DMP's goal test passed (that is what ends them); the
     # robot's own error beside it.
-    ends = np.flatnonzero(log["segment_ended"] > 0.5)
     robot_pos_err = []
     robot_rot_err = []
     dmp_pos_err = []
-    ctrl = res.controller
-    for k in ends:
-        s = int(log["segment"][k])
-        dmp = ctrl.segment_dmp(s)
-        if dmp is None:
-            continue
-        g = dmp.goal_position
-        qg = dmp.goal_orientation
+    for k, g, qg in res.segment_goals:
         robot_pos_err.append(float(np.linalg.norm(res.robot_p[k] - g)))
         dot = abs(float(np.dot(res.robot_q[k], qg)))
         robot_rot_err.append(float(2 * np.arccos(min(1.0, dot))))

@@ -31,7 +31,7 @@ from .dynamics import Dynamics
 from .errors import StateError
 from .operator import Modification, Operator, OperatorParams, Task
 from .plant import Plant
-from .record import SignalLog
+from .record import SignalLog, signal_slices
 from .robot import RobotSpec, load_robot
 
 __all__ = ["SimConfig", "SimResult", "simulate"]
@@ -121,6 +121,9 @@ class SimResult:
     dt: float
     wall_time_s: float
     fits: list[tuple[float, int]]
+    segment_goals: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]
+    """Per autonomous segment end: (step, goal position, goal orientation) of the DMP
+    that ran it (the skill's DMP may be re-fitted afterwards)."""
     cue_errors: list[tuple[float, str]]
     joint_torque: NDArray[np.float64]
     controller_torque: NDArray[np.float64]
@@ -230,6 +233,9 @@ def simulate(
     tau = np.zeros(n)
     w_person = np.zeros(6)
     fits: list[tuple[float, int]] = []
+    segment_goals: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]] = []
+    ended_col = signal_slices()["segment_ended"].start
+    segment_col = signal_slices()["segment"].start
     cue_errors: list[tuple[float, str]] = []
     bar = None
     if progress is True:
@@ -316,6 +322,11 @@ def simulate(
             # What the torque limits removed is a wrench the controller did not command.
             external[k, :] += external_clip
         log.append(ctrl, t)
+        if log.rows[k, ended_col] > 0.5:
+            # The goal of the DMP that ran (a re-fit may replace it within this step).
+            seg_dmp = ctrl.segment_dmp(int(log.rows[k, segment_col]))
+            if seg_dmp is not None:
+                segment_goals.append((k, seg_dmp.goal_position, seg_dmp.goal_orientation))
         t += step_dt - dt
         robot_p[k] = p
         robot_q[k] = quat
@@ -380,6 +391,7 @@ def simulate(
         dt=dt,
         wall_time_s=wall,
         fits=fits,
+        segment_goals=segment_goals,
         cue_errors=cue_errors,
         joint_torque=torques[:k_done],
         controller_torque=ctrl_torques[:k_done],

@@ -880,12 +880,14 @@ impl Controller {
         let eta_e = q_e[0];
 
         // Synchronisation (7)-(8): xi from the deadbanded error and v_d (plus the
-        // relative-speed term, see sync::xi_with_speed). v'_d does not depend on the phase
+        // relative-speed and time-offset terms, see sync::xi_with_speed). v'_d does not depend on the phase
         // acceleration, so v~ is known before the clock is updated.
         let omega = Vector3::new(m.v[3], m.v[4], m.v[5]);
         let (v_pd, _) = impedance::reference_velocity(&reference.v, &reference.a, &q_e, &omega);
         let v_err = m.v - v_pd;
-        let xi = sync::xi_with_speed(&x_err, &v_err, &reference.v, p, &self.m_sync);
+        // The time-offset term's weight: 1 with fixtures, kappa without (see sync.rs).
+        let w_offset = if p.fixtures_enabled { 1.0 } else { self.kappa };
+        let xi = sync::xi_with_speed(&x_err, &v_err, &reference.v, p, &self.m_sync, w_offset);
         let mut a_d = reference.a;
         if !stopped {
             self.clock.update(xi, dt, p);

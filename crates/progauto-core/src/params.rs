@@ -58,6 +58,11 @@ pub struct Params {
     /// Gain `g_v` of the relative-speed term added to (8) (see `sync::xi_with_speed`),
     /// dimensionless; 0 gives the paper's (8) exactly. Default 1.
     pub sync_speed_gain: f64,
+    /// Rate `r_x` (1/s) of the time-offset term added to (8) (see `sync::xi_with_speed`):
+    /// a persistent offset between robot and reference inside the deadband, expressed as
+    /// a time (`x~^T M v_d / v_d^T M v_d`), is removed with time constant `1/r_x`; 0 turns
+    /// the term off. Default 10/s (0.1 s), measured (README, Results).
+    pub sync_offset_rate: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
@@ -164,6 +169,7 @@ impl Default for Params {
             sync_weights: None,
             sync_law: SyncLaw::PhaseRate,
             sync_speed_gain: 1.0,
+            sync_offset_rate: 10.0,
             max_speedup: 2.0,
             max_phase_accel: 0.5,
             r_bar: 0.02,
@@ -283,6 +289,13 @@ impl Params {
             0.0,
             100.0,
             "in [0, 100]",
+        )?;
+        within(
+            "sync_offset_rate",
+            self.sync_offset_rate,
+            0.0,
+            1000.0,
+            "in [0, 1000] (1/s)",
         )?;
         positive("max_phase_accel", self.max_phase_accel)?;
         positive("r_bar", self.r_bar)?;

@@ -143,15 +143,22 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
     1.0 + p.n_y * dot
 }
 
-/// `xi` of (8) plus a relative-speed term (a departure from the paper, on by default;
-/// `sync_speed_gain = 0` gives (8) exactly):
+/// `xi` of (8) plus two terms on the motion relative to the DMP (departures from the
+/// paper, on by default; `sync_speed_gain = 0` and `sync_offset_rate = 0` give (8)
+/// exactly):
 ///
 /// ```text
-/// xi = 1 + n_y x~_db^T M v_d + g_v (v~^T M v_d) / (v_d^T M v_d + M_p v_ref^2)
+/// xi = 1 + n_y x~_db^T M v_d
+///        + (g_v v~^T M v_d + w r_x x~_in^T M v_d) / (v_d^T M v_d + M_p v_ref^2)
 /// ```
 ///
-/// Why: with kappa = 0 and no fixture, (30) makes the robot follow the DMP's *velocity*
-/// (the feedforward and `D v~` act on `v~ = v - v'_d`), so the position error that (8)
+/// with `x~_db` the deadbanded error of (8), `x~_in = x~ - x~_db` the part of the error
+/// inside the deadband, and `w` the weight the caller passes (the controller:
+/// `w = 1` with fixtures, `w = kappa` without).
+///
+/// **Relative speed** (`g_v`, `sync_speed_gain`). With kappa = 0 and no fixture, (30)
+/// makes the robot follow the DMP's *velocity* (the feedforward and `D v~` act on
+/// `v~ = v - v'_d`), so the position error that (8)
 /// feeds back is a double integral of the person's force and hardly depends on the
 /// phase rate. Beyond the 8 mm deadband the gain `n_y M_6 |v_d|` (about 1e5 per metre)
 /// then drives the phase rate bang-bang between pause and full speed, the reference and
@@ -169,6 +176,23 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
 /// `max_phase_accel` 0.5/s (the defaults) is stable without fixtures and reaches autonomy
 /// in 5-6 demonstrations, 4 with fixtures (0.5/s alone, without this term, still
 /// diverges). The price of 0.5/s: a pause from nominal speed takes 2 s.
+///
+/// **Time offset** (`r_x`, `sync_offset_rate`). Inside the deadband (8) does nothing, so
+/// a person whose timing differs from the last demonstration by a few percent keeps a
+/// steady along-path offset of 4-6 mm from the reference (measured, nominal operator
+/// with 5 % timing variation, fixtures on): the fixture (1-2 N along the path at
+/// kappa near 0) and later the stiffness `kappa K` turn it into force on the person, and
+/// the cubic force term of (26) holds kappa near 0.1: no autonomy in 90 s on any of 10
+/// seeds. `x~_in^T M v_d / v_d^T M v_d` is that offset as a time (how far, in seconds,
+/// the robot is ahead of the reference along it); the term speeds up or slows down the
+/// phase to remove it in `1/r_x`. It uses only the part of the error inside the band
+/// (beyond the band (8) takes over, and the term stays bounded by the band). The
+/// weight `w`: without fixtures an in-band offset costs the person force only through
+/// `kappa K`, and the full term there made the no-fixture loop worse (measured), so it
+/// is scaled by kappa. Measured over 8 seeds of the nominal operator with fixtures
+/// (70 s): `r_x` = 10/s reaches autonomy on all 8 (4-7 demonstrations), 20/s
+/// on none of 4 seeds (against the phase-acceleration bound the loop turns bang-bang),
+/// 5/s on 2 of 4; the practised operator is unchanged (4-5). Like the speed term it leaves (30) untouched.
 #[must_use]
 pub fn xi_with_speed(
     x_err: &Vector6<f64>,
@@ -176,19 +200,27 @@ pub fn xi_with_speed(
     v_d: &Vector6<f64>,
     p: &Params,
     m: &[f64; 6],
+    offset_weight: f64,
 ) -> f64 {
     let base = xi(x_err, v_d, p, m);
-    if p.sync_speed_gain == 0.0 {
+    let r_x = p.sync_offset_rate * offset_weight;
+    if p.sync_speed_gain == 0.0 && r_x == 0.0 {
         return base;
     }
-    let mut num = 0.0;
+    let ep = x_err.fixed_rows::<3>(0).into_owned();
+    let eo = x_err.fixed_rows::<3>(3).into_owned();
+    let ep_in = ep - deadband3(&ep, p.deadband_position_m);
+    let eo_in = eo - deadband3(&eo, (p.deadband_orientation_rad / 2.0).sin());
+    let mut num_v = 0.0;
+    let mut num_x = 0.0;
     let mut den = 0.0;
-    for k in 0..6 {
-        num += v_err[k] * m[k] * v_d[k];
-        den += v_d[k] * m[k] * v_d[k];
+    for k in 0..3 {
+        num_v += v_err[k] * m[k] * v_d[k] + v_err[k + 3] * m[k + 3] * v_d[k + 3];
+        num_x += ep_in[k] * m[k] * v_d[k] + eo_in[k] * m[k + 3] * v_d[k + 3];
+        den += v_d[k] * m[k] * v_d[k] + v_d[k + 3] * m[k + 3] * v_d[k + 3];
     }
     let reg = m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
-    base + p.sync_speed_gain * num / (den + reg)
+    base + (p.sync_speed_gain * num_v + r_x * num_x) / (den + reg)
 }
 
 /// `v_ref` of [`xi_with_speed`], m/s.
@@ -265,5 +297,41 @@ mod tests {
         assert_eq!(deadband3(&v, 0.008), nalgebra::Vector3::zeros());
         let v = nalgebra::Vector3::new(0.0, 0.0081, 0.0);
         assert!((deadband3(&v, 0.008)[1] - 0.0001).abs() < 1e-15);
+    }
+
+    #[test]
+    fn time_offset_term_removes_in_band_offsets_and_stays_bounded() {
+        let mut p = Params::default();
+        p.sync_speed_gain = 0.0;
+        let m = p.sync_m();
+        let v_d = Vector6::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let zero = Vector6::zeros();
+        // 4 mm ahead along v_d at 0.2 m/s: 20 ms ahead; r_x = 10/s asks for 20 % more speed.
+        let ahead = Vector6::new(0.004, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let x_ahead = xi_with_speed(&ahead, &zero, &v_d, &p, &m, 1.0);
+        let lead_s = 0.004 * 0.2 / (0.2 * 0.2 + 0.01 * 0.01);
+        assert!((x_ahead - (1.0 + 10.0 * lead_s)).abs() < 1e-12, "{x_ahead}");
+        // Behind: slower; across the path: no effect; weight 0 or rate 0: (8) exactly.
+        let behind = -ahead;
+        assert!(xi_with_speed(&behind, &zero, &v_d, &p, &m, 1.0) < 1.0);
+        let across = Vector6::new(0.0, 0.004, 0.0, 0.0, 0.0, 0.0);
+        assert!((xi_with_speed(&across, &zero, &v_d, &p, &m, 1.0) - 1.0).abs() < 1e-15);
+        assert_eq!(
+            xi_with_speed(&ahead, &zero, &v_d, &p, &m, 0.0),
+            xi(&ahead, &v_d, &p, &m)
+        );
+        // Beyond the band only the band's share counts (then (8) acts).
+        let far = Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let at_band = Vector6::new(p.deadband_position_m, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let extra_far = xi_with_speed(&far, &zero, &v_d, &p, &m, 1.0) - xi(&far, &v_d, &p, &m);
+        let extra_band = xi_with_speed(&at_band, &zero, &v_d, &p, &m, 1.0) - 1.0;
+        assert!(
+            (extra_far - extra_band).abs() < 1e-12,
+            "{extra_far} vs {extra_band}"
+        );
+        // Orientation counts through M as in (8): a rotation ahead of the reference.
+        let w_d = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.5);
+        let rot_ahead = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.01);
+        assert!(xi_with_speed(&rot_ahead, &zero, &w_d, &p, &m, 1.0) > 1.0);
     }
 }

@@ -248,7 +248,7 @@ fn loaded_skill_runs_autonomously() {
 }
 
 /// Every integrator of the step (phase clock, DMP, tank, kappa) takes the dt it is given:
-/// one 2 ms step moves each state as far as two 1 ms steps with the same measurement, to
+/// one 0.5 ms step moves each state as far as two 0.25 ms steps with the same measurement, to
 /// first order. This is what the dropped-cycle and dt-jitter faults rely on (README,
 /// "Safety"). A step that integrated any of them with a fixed 1 ms would move it half as
 /// far (mutations tried: the tank and the DMP advanced with a constant 1 ms; each fails
@@ -270,22 +270,25 @@ fn integrators_take_the_dt_they_are_given() {
     let before = *s.ctrl.last_output();
     let mut once = s.ctrl.clone();
     let mut twice = s.ctrl;
-    let a = *once.step(2e-3, &m).unwrap();
-    twice.step(1e-3, &m).unwrap();
-    let b = *twice.step(1e-3, &m).unwrap();
-    let fields: [(&str, fn(&progauto_core::Output) -> f64); 4] = [
-        ("phase", |o| o.phase),
-        ("tau", |o| o.tau),
-        ("x_t", |o| o.x_t),
-        ("kappa", |o| o.kappa),
+    let a = *once.step(5e-4, &m).unwrap();
+    twice.step(2.5e-4, &m).unwrap();
+    let b = *twice.step(2.5e-4, &m).unwrap();
+    // Short steps (0.5 ms against 2 x 0.25 ms) keep the first-order differences of
+    // explicit Euler (the phase rate relaxes at a_tau = 100/s) and of the moving reference
+    // small: under 10 % for every state. A fixed 1 ms makes it 50 %.
+    let fields: [(&str, fn(&progauto_core::Output) -> f64, f64); 4] = [
+        ("phase", |o| o.phase, 0.1),
+        ("tau", |o| o.tau, 0.1),
+        ("x_t", |o| o.x_t, 0.1),
+        ("kappa", |o| o.kappa, 0.1),
     ];
-    for (name, get) in fields {
+    for (name, get, tol) in fields {
         let da = get(&a) - get(&before);
         let db = get(&b) - get(&before);
         assert!(db.abs() > 1e-9, "{name} did not move ({db})");
         assert!(
-            (da - db).abs() <= 0.1 * db.abs(),
-            "{name}: one 2 ms step moved it by {da}, two 1 ms steps by {db}"
+            (da - db).abs() <= tol * db.abs(),
+            "{name}: one 0.5 ms step moved it by {da}, two 0.25 ms steps by {db}"
         );
     }
 }

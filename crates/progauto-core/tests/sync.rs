@@ -94,9 +94,12 @@ fn tau_follows_a_slower_and_a_faster_person() {
 
 #[test]
 fn without_synchronisation_the_dmp_falls_out_of_step() {
-    // The same 30 % slower replay with n_y = 0: the error grows well past the fixture.
+    // The same 30 % slower replay with every synchronisation term off (n_y = 0 and the
+    // two added terms): the error grows well past the fixture.
     let mut p = Params::default();
     p.n_y = 0.0;
+    p.sync_speed_gain = 0.0;
+    p.sync_offset_rate = 0.0;
     let (mut c, seg) = guided_controller(p);
     let log = replay(&mut c, &seg, |t| t / 1.3, seg.duration * 1.3);
     let worst = log.iter().map(|r| r.1).fold(0.0, f64::max);
