@@ -42,7 +42,7 @@ def _angle(eps: np.ndarray) -> np.ndarray:
 
 def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
     """Per-step residuals r_k of the discrete energy balance, and a mask of the steps that
-    are kept (no segment start or mode change between k and k+1)."""
+    are kept (no segment start or mode change between k - 1 and k + 1)."""
     log = res.log
     mu_c = res.controller.params.mu_c
     dt = res.step_dt[: len(res.log) - 1] if len(res.step_dt) else res.dt
@@ -57,7 +57,13 @@ def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
     mode = log["mode"]
     seg = log["segment"]
     cyc = log["cycle"]
-    keep = (mode[1:] == mode[:-1]) & (seg[1:] == seg[:-1]) & (cyc[1:] == cyc[:-1])
+    same = (mode[1:] == mode[:-1]) & (seg[1:] == seg[:-1]) & (cyc[1:] == cyc[:-1])
+    # A record's storage V is computed before the supervisor's transition at the end of
+    # its step, its labels after: the reset of a segment that starts at the end of step
+    # k shows in the labels between k - 1 and k but in V between k and k + 1. So both
+    # steps around a label change are left out.
+    keep = same.copy()
+    keep[1:] &= same[:-1]
     # Idle steps carry no storage of (38).
     keep &= mode[:-1] != MODES.index("Idle")
     # Cycles lost by a (simulated) link fault carry a stale record: not a step of (37).

@@ -562,7 +562,9 @@ impl Controller {
         self.segment_untouched = true;
         match self.skill.get(self.segment).and_then(|s| s.dmp.as_ref()) {
             Some(dmp) => {
-                self.dmp_state = DmpState::at_rest(p, q);
+                // From the robot's pose, with the demonstration's initial twist (see
+                // CartesianDmp::fit).
+                self.dmp_state = dmp.start_state(p, q);
                 self.clock = PhaseClock::new(dmp.tau_s);
                 self.mode = if autonomous {
                     Mode::Autonomous

@@ -88,6 +88,20 @@ pub struct DmpState {
 }
 
 impl DmpState {
+    /// At the pose `(p, q)` moving with the twist `v = [p-dot; omega]` (world frame),
+    /// for a DMP of nominal duration `tau_s`, phase 1 (`z = tau_s p-dot`,
+    /// `w_s = tau_s omega`).
+    #[must_use]
+    pub fn moving(p: Vector3<f64>, q: Quat, v: &Vector6<f64>, tau_s: f64) -> Self {
+        Self {
+            p,
+            z: Vector3::new(v[0], v[1], v[2]) * tau_s,
+            q,
+            w_s: Vector3::new(v[3], v[4], v[5]) * tau_s,
+            x: 1.0,
+        }
+    }
+
     /// At rest at the pose `(p, q)`, phase 1.
     #[must_use]
     pub fn at_rest(p: Vector3<f64>, q: Quat) -> Self {
@@ -133,6 +147,11 @@ pub struct CartesianDmp {
     pub start_p: [f64; 3],
     /// Start orientation of the demonstration.
     pub start_q: [f64; 4],
+    /// Twist `[p-dot; omega]` (m/s, rad/s, world frame) of the demonstration over its
+    /// first step: the DMP starts with it ([`CartesianDmp::start_state`]). Zero in
+    /// skill files written before it existed (a DMP starting at rest).
+    #[serde(default)]
+    pub start_v: [f64; 6],
     /// Kernel centres `c_i` in phase.
     pub centers: Vec<f64>,
     /// Inverse widths `h_i`.
@@ -157,6 +176,14 @@ impl CartesianDmp {
     #[must_use]
     pub fn n_kernels(&self) -> usize {
         self.centers.len()
+    }
+
+    /// The state the DMP starts from at the pose `(p, q)`: phase 1, moving with the
+    /// demonstration's initial twist `start_v` (at rest for a demonstration that started
+    /// at rest).
+    #[must_use]
+    pub fn start_state(&self, p: Vector3<f64>, q: Quat) -> DmpState {
+        DmpState::moving(p, q, &Vector6::from(self.start_v), self.tau_s)
     }
 
     /// Goal position `g`.
@@ -303,7 +330,7 @@ impl CartesianDmp {
         r
     }
 
-    /// Rolls the DMP out from `(p0, q0)` at rest with `tau = tau_s` for `duration` seconds
+    /// Rolls the DMP out from `(p0, q0)` (its start state) with `tau = tau_s` for `duration` seconds
     /// with step `dt`. Returns positions and orientations at `t = 0, dt, 2 dt, ...`.
     pub fn rollout(
         &self,
@@ -323,7 +350,7 @@ impl CartesianDmp {
             });
         }
         let steps = (duration / dt).round() as usize;
-        let mut st = DmpState::at_rest(*p0, quat::positive(q0));
+        let mut st = self.start_state(*p0, quat::positive(q0));
         let s = 1.0 / self.tau_s;
         let mut ps = Vec::with_capacity(steps + 1);
         let mut qs = Vec::with_capacity(steps + 1);
@@ -441,8 +468,30 @@ impl CartesianDmp {
         let mut phases: Vec<f64> = Vec::with_capacity(m);
         let mut first: Vec<usize> = Vec::with_capacity(m);
         let mut psis: Vec<f64> = Vec::with_capacity(m * span);
-        let mut z_k = Vector3::zeros(); // z at sample k (the DMP starts at rest)
-        let mut w_k = Vector3::zeros();
+        // z and w_s at sample 0: the demonstration's velocity over its first step, which
+        // the DMP starts with (`start_v`, CartesianDmp::start_state). Starting the fit at
+        // rest instead, a demonstration that begins in motion (the robot still swinging
+        // in the person's grip at the cue, a person already moving) asks for a one-step
+        // velocity jump: a spike in the target that the kernels spread over the first
+        // ~50 ms as a large reference acceleration, which the next execution follows and
+        // the next re-fit learns again, larger (measured: the peak feedforward torque at
+        // segment starts grew 0.5, 1.4, 1.7, 2.2, 2.9 N m over the cycles of a
+        // pick-and-place run). Starting the reference with the *robot's* twist instead
+        // was tried and rejected: the DMP's response to an initial velocity decays in
+        // about 2 tau / alpha_y (0.9 s for a 4.5 s segment), so the reference wandered
+        // off with whatever the robot did at the cue (tens of mrad).
+        let dt0 = t[1] - t[0];
+        let mut z_k = (p[1] - p[0]) * (tau_s / dt0);
+        let mut w_k =
+            quat::log_shortest(&quat::mul(&qc[1], &quat::conj(&qc[0]))) * (2.0 * tau_s / dt0);
+        let start_v = [
+            z_k[0] / tau_s,
+            z_k[1] / tau_s,
+            z_k[2] / tau_s,
+            w_k[0] / tau_s,
+            w_k[1] / tau_s,
+            w_k[2] / tau_s,
+        ];
         for k in 0..m {
             let dt = t[k + 1] - t[k];
             let z_next = (p[k + 1] - p[k]) * (tau_s / dt);
@@ -541,6 +590,7 @@ impl CartesianDmp {
             goal_q: [qg[0], qg[1], qg[2], qg[3]],
             start_p: [p[0][0], p[0][1], p[0][2]],
             start_q: [qc[0][0], qc[0][1], qc[0][2], qc[0][3]],
+            start_v,
             centers,
             widths,
             weights,
@@ -576,6 +626,15 @@ impl CartesianDmp {
                     reason: format!("a DMP's {name} = {v} is outside [{lo:e}, {hi:e}]"),
                 });
             }
+        }
+        if self
+            .start_v
+            .iter()
+            .any(|v| !(v.is_finite() && v.abs() < 1e3))
+        {
+            return Err(Error::SkillFormat {
+                reason: "a DMP's start twist must be finite and below 1e3".into(),
+            });
         }
         if self
             .widths
@@ -699,6 +758,46 @@ pub(crate) mod tests {
         let (rms_p, _max_p, rms_o) = errors(&dmp, &t, &p, &q);
         assert!(rms_p <= 50e-6, "RMS position error {rms_p} m");
         assert!(rms_o <= 0.5e-3, "RMS orientation error {rms_o} rad");
+    }
+
+    /// A demonstration that begins in motion (the test demonstration with its first
+    /// 1.5 s cut off: moving at 0.09 m/s at the first sample). The DMP starts with
+    /// that twist (`start_v`), reproduces the demonstration as closely as one that starts
+    /// at rest, and its reference acceleration at the start is the demonstration's own,
+    /// not a spike. Fitting and starting from rest instead (the earlier version, z = 0 at
+    /// sample 0) gives 1.8 m/s^2 in the first 50 ms against the demonstration's 0.11, and
+    /// 0.86 mm RMS (measured).
+    #[test]
+    fn a_demonstration_that_starts_in_motion_is_reproduced_without_a_spike() {
+        let (t, p, q) = demo(6.0, 1000.0);
+        let cut = 1500;
+        let (t, p, q) = (&t[cut..], &p[cut..], &q[cut..]);
+        let dmp = CartesianDmp::fit(&Params::default(), t, p, q).unwrap();
+        let v0 = (p[1] - p[0]) / (t[1] - t[0]);
+        assert!(v0.norm() > 0.05);
+        for k in 0..3 {
+            assert!((dmp.start_v[k] - v0[k]).abs() < 1e-12);
+        }
+        let (rms_p, _, rms_o) = errors(&dmp, t, p, q);
+        assert!(rms_p <= 50e-6, "RMS position error {rms_p} m");
+        assert!(rms_o <= 0.5e-3, "RMS orientation error {rms_o} rad");
+        // Reference acceleration over the first 50 ms against the demonstration's.
+        let mut st = dmp.start_state(p[0], q[0]);
+        let s = 1.0 / dmp.tau_s;
+        let mut a_max: f64 = 0.0;
+        for _ in 0..50 {
+            let r = dmp.step(&mut st, 1e-3, s, 0.0);
+            a_max = a_max.max(Vector3::new(r.a[0], r.a[1], r.a[2]).norm());
+        }
+        let mut a_demo: f64 = 0.0;
+        for k in 1..60 {
+            let a = (p[k + 1] - p[k] * 2.0 + p[k - 1]) / 1e-6;
+            a_demo = a_demo.max(a.norm());
+        }
+        assert!(
+            a_max < 1.5 * a_demo + 0.05,
+            "reference acceleration {a_max} m/s^2 at the start, demonstration {a_demo}"
+        );
     }
 
     #[test]

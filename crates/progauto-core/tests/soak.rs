@@ -2,7 +2,11 @@
 //! cycles with a modification every few minutes (a push that hands the lead back, the
 //! person guiding the rest of the segment and cueing, then letting go again), on the
 //! rigid-body plant. Checks: no drift of |Q_d|, kappa and the tank inside their sets,
-//! no growth of resident memory.
+//! no growth of memory: the bytes live on the heap (a counting allocator) are the same
+//! after warm-up and at the end. Resident memory is printed too but not asserted on: it
+//! also holds what the C allocator keeps after a fit's temporary buffers are freed
+//! (measured: +1.2 MiB over the hour, identical from run to run, with no live bytes
+//! gained).
 //!
 //! `cargo test -p progauto-core --release --test soak -- --nocapture` (about 6 s in a
 //! release build, so it is part of the default run; a debug build takes minutes).
@@ -12,6 +16,40 @@ mod common;
 use common::*;
 use nalgebra::Vector6;
 use progauto_core::{Controller, Mode, Params};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicIsize, Ordering};
+
+/// Bytes currently allocated through the global allocator.
+static LIVE: AtomicIsize = AtomicIsize::new(0);
+
+struct Counting;
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(layout) };
+        if !p.is_null() {
+            LIVE.fetch_add(layout.size() as isize, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) };
+        LIVE.fetch_sub(layout.size() as isize, Ordering::Relaxed);
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        let p = unsafe { System.realloc(ptr, layout, new_size) };
+        if !p.is_null() {
+            LIVE.fetch_add(
+                new_size as isize - layout.size() as isize,
+                Ordering::Relaxed,
+            );
+        }
+        p
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
 
 fn rss_kib() -> usize {
     std::fs::read_to_string("/proc/self/statm")
@@ -42,6 +80,7 @@ fn one_hour_of_autonomy_with_modifications() {
     let (mut pushes, mut ends, mut autonomy_entries) = (0, 0, 0);
     let mut worst_norm: f64 = 0.0;
     let mut rss_after_warmup = 0;
+    let mut live_after_warmup = 0;
     for k in 0..steps {
         let seg = segs[ctrl.last_output().segment.min(1)];
         let (tp, tq) = seg.pose(t_seg);
@@ -95,12 +134,14 @@ fn one_hour_of_autonomy_with_modifications() {
         }
         if k == 600_000 {
             rss_after_warmup = rss_kib();
+            live_after_warmup = LIVE.load(Ordering::Relaxed);
         }
     }
     let rss_end = rss_kib();
+    let live_end = LIVE.load(Ordering::Relaxed);
     eprintln!(
         "soak: {steps} steps, {ends} autonomous segment ends, {pushes} modifications, {autonomy_entries} autonomy entries, \
-         max ||Q_d| - 1| = {worst_norm:e}, RSS {rss_after_warmup} -> {rss_end} KiB"
+         max ||Q_d| - 1| = {worst_norm:e}, heap {live_after_warmup} -> {live_end} B live, RSS {rss_after_warmup} -> {rss_end} KiB"
     );
     assert!(worst_norm < 1e-12, "|Q_d| drifted by {worst_norm}");
     assert!(
@@ -109,7 +150,7 @@ fn one_hour_of_autonomy_with_modifications() {
     );
     assert!(ends > 300, "{ends} autonomous segment ends");
     assert!(
-        rss_end <= rss_after_warmup + 1024,
-        "resident memory grew from {rss_after_warmup} to {rss_end} KiB"
+        live_after_warmup > 0 && live_end <= live_after_warmup,
+        "live heap grew from {live_after_warmup} to {live_end} bytes"
     );
 }

@@ -793,8 +793,7 @@ impl PyDmp {
         if !dmp.weights.iter().flatten().all(|v| v.is_finite()) {
             return Err(overflow(py, "fit", "t, positions"));
         }
-        let state =
-            core::dmp::DmpState::at_rest(Vector3::from(dmp.start_p), Vector4::from(dmp.start_q));
+        let state = dmp.start_state(Vector3::from(dmp.start_p), Vector4::from(dmp.start_q));
         Ok(Self { dmp, state })
     }
 
@@ -833,7 +832,9 @@ impl PyDmp {
         Ok((pa, qa))
     }
 
-    /// Sets the integrator state at the pose ``(p0, q0)``, at rest, phase 1.
+    /// Sets the integrator state at the pose ``(p0, q0)``, phase 1, moving with the
+    /// demonstration's initial twist ``start_twist`` (at rest for a demonstration that
+    /// started at rest).
     fn reset(
         &mut self,
         py: Python<'_>,
@@ -843,7 +844,7 @@ impl PyDmp {
         let p = vec3(py, p0, "p0")?;
         let q = vec4(py, q0, "q0")?;
         check_pose(py, &p, &q)?;
-        self.state = core::dmp::DmpState::at_rest(p, q);
+        self.state = self.dmp.start_state(p, q);
         Ok(())
     }
 
@@ -961,6 +962,13 @@ impl PyDmp {
         arr1(py, &self.dmp.start_q)
     }
 
+    /// Twist ``[p_dot; omega]`` (6,) of the demonstration over its first step, m/s and
+    /// rad/s: the DMP starts with it.
+    #[getter]
+    fn start_twist<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        arr1(py, &self.dmp.start_v)
+    }
+
     /// Kernel weights (N, 6): ``[w_p; w_o]`` per kernel.
     #[getter]
     fn weights<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -983,8 +991,7 @@ impl PyDmp {
         let dmp: CartesianDmp = serde_json::from_str(&text)
             .map_err(|e| raise(py, "SkillFileError", format!("skill file is invalid: {e}")))?;
         dmp.check().map_err(|e| to_py(py, e))?;
-        let state =
-            core::dmp::DmpState::at_rest(Vector3::from(dmp.start_p), Vector4::from(dmp.start_q));
+        let state = dmp.start_state(Vector3::from(dmp.start_p), Vector4::from(dmp.start_q));
         Ok(Self { dmp, state })
     }
 
@@ -1964,10 +1971,7 @@ impl PyController {
             )
         })?;
         Ok(seg.dmp.clone().map(|dmp| {
-            let state = core::dmp::DmpState::at_rest(
-                Vector3::from(dmp.start_p),
-                Vector4::from(dmp.start_q),
-            );
+            let state = dmp.start_state(Vector3::from(dmp.start_p), Vector4::from(dmp.start_q));
             PyDmp { dmp, state }
         }))
     }
