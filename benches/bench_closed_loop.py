@@ -11,8 +11,8 @@ the paper's pick-and-place (MuJoCo plant, Pinocchio dynamics, the core controlle
    warm-up run), ``metrics["real_time_factor"]`` (simulated s per wall s of the loop in
    ``progauto.sim.simulate``, setup and metrics excluded): median, min, max. Then one
    ``--practised-duration`` (100 s) run with the practised operator of
-   ``run_modification`` (``timing_std = 0``), who reaches autonomy within it (the nominal
-   operator's 5 % timing variation often keeps kappa below 1 for the whole run).
+   ``run_modification`` (``timing_std = 0``), who reaches autonomy early in it (the
+   nominal operator takes longer, 5-8 demonstrations).
 2. Profile of one loop iteration: a ``--profile-duration`` run of the same scenario
    through the unchanged ``progauto.sim.simulate``, with ``Dynamics``, ``Operator``,
    ``Plant``, ``SignalLog`` and ``Controller`` in ``progauto.sim`` replaced by thin

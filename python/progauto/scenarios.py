@@ -191,8 +191,8 @@ def run_modification(
 
     The push is the subject here, so autonomy must come first: by default the person is
     a practised one who repeats their timing (``timing_std = 0``; every other operator
-    parameter nominal). With the nominal 5 % timing variation autonomy is often not
-    reached at all (README, Results), and there is nothing to modify."""
+    parameter nominal). The nominal person (5 % timing variation) reaches autonomy too,
+    later (README, Results); the practised one makes the push come at a known cycle."""
     spec = load_robot(robot)
     task = pick_and_place_task(spec)
     seg = task.segments[0]

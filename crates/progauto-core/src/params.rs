@@ -68,9 +68,9 @@ pub struct Params {
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
     /// `1/max_phase_accel` s, so the reference decelerates at most about
     /// `max_phase_accel * |v_nominal|`. Default 0.5/s (0.15 m/s^2 at 0.3 m/s): with the
-    /// speed term of `sync_speed_gain` it keeps the closed loop stable without fixtures
-    /// (measured; see `sync::xi_with_speed`); 4/s follows a person faster but diverges
-    /// there.
+    /// speed term of `sync_speed_gain` it damps the closed loop without fixtures
+    /// (measured; see `sync::xi_with_speed`; it still drifts there, README); 4/s follows a
+    /// person faster but diverges there.
     pub max_phase_accel: f64,
 
     // ---- virtual fixture (12)-(23) ----

@@ -173,9 +173,11 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
 /// no shipped command; the defaults' figures over 10 seeds are in the README, from
 /// `progauto sweep`): the paper's (8) with `max_phase_accel` 4/s diverges without fixtures (peak
 /// feedforward in the MN); gain 1 with 4/s still drifts (3-11 cm RMS); gain 1 with
-/// `max_phase_accel` 0.5/s (the defaults) is stable without fixtures and reaches autonomy
-/// in 5-6 demonstrations, 4 with fixtures (0.5/s alone, without this term, still
-/// diverges). The price of 0.5/s: a pause from nominal speed takes 2 s.
+/// `max_phase_accel` 0.5/s was stable without fixtures on those two seeds and reached
+/// autonomy in 5-6 demonstrations, 4 with fixtures (0.5/s alone, without this term, still
+/// diverges). The price of 0.5/s: a pause from nominal speed takes 2 s. Over 10 seeds
+/// and with today's defaults the loop without fixtures still drifts (README, Results:
+/// 1 of 10 practised seeds reach autonomy).
 ///
 /// **Time offset** (`r_x`, `sync_offset_rate`). Inside the deadband (8) does nothing, so
 /// a person whose timing differs from the last demonstration by a few percent keeps a
