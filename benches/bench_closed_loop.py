@@ -17,7 +17,8 @@ the paper's pick-and-place (MuJoCo plant, Pinocchio dynamics, the core controlle
    through the unchanged ``progauto.sim.simulate``, with ``Dynamics``, ``Operator``,
    ``Plant``, ``SignalLog`` and ``Controller`` in ``progauto.sim`` replaced by thin
    subclasses / a proxy that time ``Dynamics.compute``, ``Operator.step``,
-   ``Plant.wrist_wrench``, ``Controller.step_robot``, ``Plant.step`` and
+   ``Plant.wrist_wrench``, ``Controller.step_robot``, ``Plant.step`` (the loop calls its
+   unchecked part, ``Plant._step_trusted``) and
    ``SignalLog.append`` with ``perf_counter_ns``; "the rest" is the loop's wall time minus
    those (the loop body's own Python: ``plant.q``, ``J @ qd``, copies into the result
    arrays, the constraint-force mapping, gripper logic, and the instrumentation's own
@@ -208,7 +209,8 @@ def profile_run(duration: float) -> dict[str, Any]:
     dyn = _timed_subclass(sim_mod.Dynamics, {"compute": "Dynamics.compute"}, timers)
     op = _timed_subclass(sim_mod.Operator, {"step": "Operator.step"}, timers)
     plant = _timed_subclass(
-        sim_mod.Plant, {"wrist_wrench": "Plant.wrist_wrench", "step": "Plant.step"}, timers
+        # The loop calls Plant._step_trusted (Plant.step without its input checks).
+        sim_mod.Plant, {"wrist_wrench": "Plant.wrist_wrench", "_step_trusted": "Plant.step"}, timers
     )
     log = _timed_subclass(sim_mod.SignalLog, {"append": "SignalLog.append"}, timers)
     real_ctrl = sim_mod.Controller

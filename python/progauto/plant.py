@@ -129,6 +129,7 @@ class Plant:
         self._unit_gear = bool(np.all(self._gear == 1.0))
         self._grip_act = np.array(spec.gripper_actuator_ids)
         self._gravity = np.array(m.opt.gravity)
+        self._gravity_xyz = tuple(float(x) for x in m.opt.gravity)
 
         self._objects = _graspable_objects(spec, m)
         self.object_names = tuple(o[0] for o in self._objects)
@@ -193,7 +194,6 @@ class Plant:
         Raises:
             ValueError: ``tau`` or ``wrench`` has the wrong shape or is not finite.
         """
-        m, d = self.model, self.data
         if not isinstance(tau, np.ndarray) or tau.dtype != np.float64 or tau.shape != (self.n,):
             tau = np.asarray(tau, dtype=float)
             if tau.shape != (self.n,):
@@ -201,6 +201,22 @@ class Plant:
             tau = np.ascontiguousarray(tau)
         if not math.isfinite(mujoco.mju_dot(tau, tau)):
             raise ValueError(f"`tau` must be finite, got {tau!r}")
+        if wrench is not None:
+            w = wrench
+            if not isinstance(w, np.ndarray) or w.dtype != np.float64 or w.shape != (6,):
+                w = np.asarray(w, dtype=float)
+                if w.shape != (6,):
+                    raise ValueError(f"`wrench` must have shape (6,), got {w.shape}")
+            if not math.isfinite(mujoco.mju_dot(w, w)):
+                raise ValueError(f"`wrench` must be finite, got {w!r}")
+            wrench = w
+        self._step_trusted(tau, wrench)
+
+    def _step_trusted(self, tau: np.ndarray, wrench: np.ndarray | None) -> None:
+        """:meth:`step` without the input checks: ``tau`` a finite float64 (n,) array,
+        ``wrench`` a finite float64 (6,) array or None (the simulation loop's own arrays,
+        made by the controller and the simulated person)."""
+        m, d = self.model, self.data
         if self._ctrl_view is not None:
             if self._unit_gear:
                 np.copyto(self._ctrl_view, tau)
@@ -210,14 +226,9 @@ class Plant:
             d.ctrl[self._act] = tau / self._gear
         self._qfrc_applied.fill(0.0)
         if wrench is not None:
-            w = wrench
-            if not isinstance(w, np.ndarray) or w.dtype != np.float64 or w.shape != (6,):
-                w = np.asarray(w, dtype=float)
-                if w.shape != (6,):
-                    raise ValueError(f"`wrench` must have shape (6,), got {w.shape}")
-            if not math.isfinite(mujoco.mju_dot(w, w)):
-                raise ValueError(f"`wrench` must be finite, got {w!r}")
-            mujoco.mj_applyFT(m, d, w[:3], w[3:], self._ee_xpos, self._ee_body, self._qfrc_applied)
+            mujoco.mj_applyFT(
+                m, d, wrench[:3], wrench[3:], self._ee_xpos, self._ee_body, self._qfrc_applied
+            )
         # mj_step1 has already run for the current state (reset's mj_forward, or the end of
         # the previous step), so positions and velocities seen by the caller and by
         # mj_applyFT are those of the current time; mj_step2 integrates.
@@ -437,19 +448,44 @@ class Plant:
             overwritten by the next call.
         """
         w = self._wrench
-        if person_wrench is None:
-            w[:] = 0.0
+        held = self._held
+        tare = self._tare_mass
+        if held is None and tare == 0.0:
+            if person_wrench is None:
+                w[:] = 0.0
+            else:
+                np.copyto(w, person_wrench)
         else:
-            np.copyto(w, person_wrench)
-        d = self.data
-        p = self._ee_xpos
-        g = self._gravity
-        if self._held is not None:
-            body = self._objects[self._held][1]
-            _add_weight(w, mass=float(self.model.body_mass[body]), r=d.xipos[body] - p, g=g)
-        if self._tare_mass != 0.0:
-            r = self._ee_xmat.reshape(3, 3)
-            _add_weight(w, mass=-self._tare_mass, r=r @ self._tare_com_ee, g=g)
+            # Plain floats: a 3-vector through numpy costs more than the arithmetic.
+            px, py, pz = self._ee_xpos.tolist()
+            gx, gy, gz = self._gravity_xyz
+            m_held = 0.0
+            rx = ry = rz = 0.0
+            if held is not None:
+                body = self._objects[held][1]
+                cx, cy, cz = self.data.xipos[body].tolist()
+                m_held = float(self.model.body_mass[body])
+                rx, ry, rz = cx - px, cy - py, cz - pz
+            # The held object's weight at r, less the tared payload's at R c_ee: one
+            # force (m_held - m_tare) g and the moment of each about the tool point.
+            mx, my, mz = m_held * rx, m_held * ry, m_held * rz
+            if tare != 0.0:
+                r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._ee_xmat.tolist()
+                ex, ey, ez = self._tare_com_ee.tolist()
+                mx -= tare * (r00 * ex + r01 * ey + r02 * ez)
+                my -= tare * (r10 * ex + r11 * ey + r12 * ez)
+                mz -= tare * (r20 * ex + r21 * ey + r22 * ez)
+            dm = m_held - tare
+            # sum of m_i (r_i x g) = (sum m_i r_i) x g
+            f0, f1, f2 = dm * gx, dm * gy, dm * gz
+            t0, t1, t2 = my * gz - mz * gy, mz * gx - mx * gz, mx * gy - my * gx
+            if person_wrench is None:
+                w[:] = [f0, f1, f2, t0, t1, t2]
+            else:
+                a0, a1, a2, a3, a4, a5 = (
+                    person_wrench.tolist() if type(person_wrench) is np.ndarray else person_wrench
+                )
+                w[:] = [a0 + f0, a1 + f1, a2 + f2, a3 + t0, a4 + t1, a5 + t2]
         if self._noisy:
             self._rng.standard_normal(out=self._noise)
             w[:3] += self._force_std * self._noise[:3]
@@ -464,18 +500,6 @@ class Plant:
             np.copyto(y, w)
             self._filter_started = True
         return y
-
-
-def _add_weight(w: np.ndarray, *, mass: float, r: np.ndarray, g: np.ndarray) -> None:
-    """w += the wrench of a point mass ``mass`` at offset ``r`` from the reference point."""
-    fx, fy, fz = mass * g[0], mass * g[1], mass * g[2]
-    rx, ry, rz = float(r[0]), float(r[1]), float(r[2])
-    w[0] += fx
-    w[1] += fy
-    w[2] += fz
-    w[3] += ry * fz - rz * fy
-    w[4] += rz * fx - rx * fz
-    w[5] += rx * fy - ry * fx
 
 
 def _contiguous_view(a: np.ndarray, idx: np.ndarray) -> np.ndarray | None:

@@ -203,6 +203,14 @@ def simulate(
         plant.tare()
         feeder_slot = p_tool
     arm_dof = np.asarray(spec.arm_dof_adr, dtype=int)
+    data = plant.data
+    # A view of the arm's constraint forces when its dofs are consecutive (a copy per step
+    # otherwise).
+    qc_arm = (
+        data.qfrc_constraint[int(arm_dof[0]) : int(arm_dof[-1]) + 1]
+        if len(arm_dof) and np.all(np.diff(arm_dof) == 1)
+        else None
+    )
     faults = config.faults
     drops = list(faults.dropped_cycles)
     drop_left = 0
@@ -227,7 +235,6 @@ def simulate(
     person = np.zeros((steps + 1, 6))
     torques = np.zeros((steps + 1, spec.n_arm))
     ctrl_torques = np.zeros((steps + 1, spec.n_arm))
-    ctrl_tau = np.zeros(spec.n_arm)
     dts = np.zeros(steps + 1)
     external = np.zeros((steps + 1, 6))
     tau = np.zeros(n)
@@ -266,7 +273,8 @@ def simulate(
         terms = dyn.compute(q, qd)
         p = terms.p
         quat = terms.quat
-        v = terms.J @ qd
+        v = robot_v[k]
+        np.matmul(terms.J, qd, out=v)
         _, cue = op.step(t, p, quat, v, autonomous=ctrl.autonomous, out=w_person)
         if faults.let_go_at_s is not None and t >= faults.let_go_at_s:
             w_person[:] = 0.0
@@ -287,6 +295,7 @@ def simulate(
         if jitter > 0.0:
             step_dt = dt * (1.0 + float(rng.uniform(-jitter, jitter)))
             plant.model.opt.timestep = step_dt
+        ran = False
         if drop_left > 0:
             # Lost cycle: the robot repeats the last command, the controller does not run.
             drop_left -= 1
@@ -301,23 +310,28 @@ def simulate(
             else:
                 ctrl.step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau, q)
                 missed = 0.0
-                ctrl_tau[:] = tau
+                ran = True
+                ctrl_torques[k] = tau
                 tau += terms.g
                 if limits:
                     external_clip[:] = ctrl.clip_wrench
+        if not ran and k > 0:
+            ctrl_torques[k] = ctrl_torques[k - 1]
         torques[k] = tau
-        ctrl_torques[k] = ctrl_tau
         dts[k] = step_dt
-        plant.step(tau, w_person)
+        # The loop's own arrays, finite by construction (the core's output plus Pinocchio's
+        # g; the operator's validated wrench): the plant's input checks are skipped.
+        plant._step_trusted(tau, w_person)
         # External wrench on the robot over this step (for the energy balance): the
         # person's (applied at the tool point), plus every constraint force MuJoCo applied
         # to the arm's joints (a held object's weight, inertia and contacts through the
         # weld; joint limits), mapped to the task space with the dynamically consistent
         # inverse, F = J_bar^T tau = Lambda J M^-1 tau.
-        external[k, :] = w_person
-        qc = plant.data.qfrc_constraint[arm_dof]
-        if qc.any():
-            external[k, :] += ctrl.task_force(qc)
+        # (The person's part is added after the loop: external = person + this.)
+        if data.nefc:
+            qc = qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
+            if qc.any():
+                external[k, :] = ctrl.task_force(qc)
         if limits:
             # What the torque limits removed is a wrench the controller did not command.
             external[k, :] += external_clip
@@ -330,7 +344,6 @@ def simulate(
         t += step_dt - dt
         robot_p[k] = p
         robot_q[k] = quat
-        robot_v[k] = v
         person[k] = w_person
         t += dt
         k_done = k + 1
@@ -375,6 +388,7 @@ def simulate(
             bar.update(1000)
         if callback is not None and k % 1000 == 999:
             callback(k + 1, steps)
+    external[:k_done] += person[:k_done]
     wall = time.perf_counter() - wall0
     if bar is not None:
         bar.close()
