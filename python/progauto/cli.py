@@ -10,8 +10,8 @@
 
 Every run accepts ``--seed``, ``--out DIR``, ``--robot PATH`` (any MJCF arm with a site
 named by ``--ee-site``), ``--duration`` and the operator's parameters
-(``--hand-stiffness``, ``--hand-damping``, ``--yield-time``, ``--via-noise``,
-``--timing-std``). Each writes ``metrics.json``, ``log.npz`` and ``figure.png``.
+(``--hand-stiffness``, ``--hand-damping``, ``--hand-rot-stiffness``, ``--yield-time``,
+``--via-noise``, ``--timing-std``). Each writes ``metrics.json``, ``log.npz`` and ``figure.png``.
 """
 
 from __future__ import annotations
@@ -35,6 +35,8 @@ def _operator(args: argparse.Namespace) -> Any:
         changes["hand_stiffness_N_per_m"] = args.hand_stiffness
     if args.hand_damping is not None:
         changes["hand_damping_Ns_per_m"] = args.hand_damping
+    if args.hand_rot_stiffness is not None:
+        changes["hand_rot_stiffness_Nm_per_rad"] = args.hand_rot_stiffness
     if args.yield_time is not None:
         changes["yield_time_s"] = args.yield_time
     if args.via_noise is not None:
@@ -52,6 +54,9 @@ def _common(p: argparse.ArgumentParser, *, duration: float) -> None:
     p.add_argument("--duration", type=float, default=duration, help=f"simulated seconds (default {duration:g})")
     p.add_argument("--hand-stiffness", type=float, default=None, help="operator hand stiffness, N/m (default 200)")
     p.add_argument("--hand-damping", type=float, default=None, help="operator hand damping, N s/m (default 25)")
+    p.add_argument(
+        "--hand-rot-stiffness", type=float, default=None, help="operator grip rotational stiffness, N m/rad (default 3)"
+    )
     p.add_argument("--yield-time", type=float, default=None, help="operator yield time constant, s (default 0.2)")
     p.add_argument("--via-noise", type=float, default=None, help="operator path noise per via point, m (default 0.01)")
     p.add_argument("--timing-std", type=float, default=None, help="operator timing variation (log-std), default 0.05")

@@ -1,5 +1,6 @@
-"""Where the method works and where it does not: pick-and-place over operator seeds and
-over the operator's hand stiffness and yield time, with and without fixtures.
+"""Where the method works and where it does not: pick-and-place over operator seeds, over
+the operator's timing variation, hand stiffness and yield time, and over the grip's
+rotational stiffness, with and without fixtures.
 
 ``progauto sweep --seeds 10`` writes ``results.json`` and ``results.md`` (the tables the
 README shows): median, min and max over the seeds of every point, never one chosen seed.
@@ -27,6 +28,11 @@ YIELD_TIME_S = (0.1, 0.2, 0.4)
 TIMING_STD = (0.0, 0.01, 0.02, 0.05)
 #: Timing variation at which the stiffness x yield grid is run.
 TIMING_GRID_STD = 0.0
+#: The grip's rotational stiffness (N m/rad): the nominal 3 and firmer grips, run with
+#: the practised operator (timing variation TIMING_GRID_STD), with and without fixtures.
+ROT_STIFFNESS_NM_PER_RAD = (3.0, 10.0, 30.0)
+#: The nominal grip rotational stiffness (OperatorParams' default).
+_ROT_NOMINAL = 3.0
 
 _KEYS = (
     "demonstrations_to_autonomy",
@@ -45,12 +51,21 @@ _KEYS = (
 )
 
 
-def _one(job: tuple[bool, int, float, float, float, float]) -> dict[str, Any]:
+_Job = tuple[bool, int, float, float, float, float, float]
+
+
+def _one(job: _Job) -> dict[str, Any]:
     from .operator import OperatorParams
     from .scenarios import run_pick_and_place
 
-    fixtures, seed, k_h, t_y, timing, duration = job
-    op = replace(OperatorParams(), hand_stiffness_N_per_m=k_h, yield_time_s=t_y, timing_std=timing)
+    fixtures, seed, k_h, t_y, timing, duration, k_rot = job
+    op = replace(
+        OperatorParams(),
+        hand_stiffness_N_per_m=k_h,
+        yield_time_s=t_y,
+        timing_std=timing,
+        hand_rot_stiffness_Nm_per_rad=k_rot,
+    )
     m, _ = run_pick_and_place(fixtures=fixtures, seed=seed, duration_s=duration, operator=op)
     return {
         "fixtures": fixtures,
@@ -58,6 +73,7 @@ def _one(job: tuple[bool, int, float, float, float, float]) -> dict[str, Any]:
         "hand_stiffness": k_h,
         "yield_time": t_y,
         "timing_std": timing,
+        "hand_rot_stiffness": k_rot,
         **{k: m.get(k) for k in _KEYS},
     }
 
@@ -92,24 +108,31 @@ def run_sweep(
     workers: Optional[int] = None,
 ) -> dict[str, Any]:
     """Runs the sweep and writes ``results.json`` and ``results.md`` into ``out``."""
-    jobs: list[tuple[bool, int, float, float, float, float]] = []
+    jobs: list[_Job] = []
     nominal_timing = 0.05
+    rot = _ROT_NOMINAL
     for fixtures in (True, False):
         for s in range(seeds):
-            jobs.append((fixtures, s, 200.0, 0.2, nominal_timing, duration_s))
+            jobs.append((fixtures, s, 200.0, 0.2, nominal_timing, duration_s, rot))
     for timing in TIMING_STD:
         if timing == nominal_timing:
             continue
         # Without fixtures only at the two ends (the loop diverges there anyway).
         for fixtures in (True, False) if timing == 0.0 else (True,):
             for s in range(seeds):
-                jobs.append((fixtures, s, 200.0, 0.2, timing, duration_s))
+                jobs.append((fixtures, s, 200.0, 0.2, timing, duration_s, rot))
     for k_h in STIFFNESS_N_PER_M:
         for t_y in YIELD_TIME_S:
             if (k_h, t_y) == (200.0, 0.2):
                 continue
             for s in range(min(seeds, 3)):
-                jobs.append((True, s, k_h, t_y, TIMING_GRID_STD, duration_s))
+                jobs.append((True, s, k_h, t_y, TIMING_GRID_STD, duration_s, rot))
+    for k_rot in ROT_STIFFNESS_NM_PER_RAD:
+        if k_rot == _ROT_NOMINAL:
+            continue  # the practised operator's rows above
+        for fixtures in (True, False):
+            for s in range(min(seeds, 5)):
+                jobs.append((fixtures, s, 200.0, 0.2, TIMING_GRID_STD, duration_s, k_rot))
     rows: list[dict[str, Any]] = []
     n_workers = workers or max(1, (os.cpu_count() or 1))
     bar = None
@@ -156,11 +179,14 @@ def _metric_table(rows: list[dict[str, Any]], title: str) -> list[str]:
 
 
 def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
-    def pick(k_h: float, t_y: float, timing: float) -> list[dict[str, Any]]:
+    def pick(k_h: float, t_y: float, timing: float, k_rot: float = _ROT_NOMINAL) -> list[dict[str, Any]]:
         return [
             r
             for r in rows
-            if r["hand_stiffness"] == k_h and r["yield_time"] == t_y and abs(r.get("timing_std", 0.05) - timing) < 1e-12
+            if r["hand_stiffness"] == k_h
+            and r["yield_time"] == t_y
+            and abs(r.get("timing_std", 0.05) - timing) < 1e-12
+            and r.get("hand_rot_stiffness", _ROT_NOMINAL) == k_rot
         ]
 
     lines = _metric_table(
@@ -196,4 +222,15 @@ def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
             sel = [r for r in pick(k_h, t_y, TIMING_GRID_STD) if r["fixtures"]]
             cells.append(_fmt(summarise(sel, "demonstrations_to_autonomy"), 1.0, 0))
         lines.append(f"| {k_h:g} | " + " | ".join(cells) + " |")
+    lines += [
+        "",
+        f"Demonstrations to autonomy against the grip's rotational stiffness (hand 200 N/m, yield 0.2 s, timing variation {TIMING_GRID_STD * 100:g} %; {_ROT_NOMINAL:g} N m/rad is the nominal; up to 5 seeds for the others):",
+        "",
+        "| grip rotational stiffness (N m/rad) | with fixtures | without fixtures |",
+        "|---|---|---|",
+    ]
+    for k_rot in ROT_STIFFNESS_NM_PER_RAD:
+        sel = pick(200.0, 0.2, TIMING_GRID_STD, k_rot)
+        cells = [_fmt(summarise([r for r in sel if r["fixtures"] == f], "demonstrations_to_autonomy"), 1.0, 0) for f in (True, False)]
+        lines.append(f"| {k_rot:g} | {cells[0]} | {cells[1]} |")
     return "\n".join(lines) + "\n"
