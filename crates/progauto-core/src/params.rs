@@ -121,7 +121,15 @@ pub struct Params {
     /// Diagonal of the damping floor `D_0` added to `D` (translational part), N s/m. Also
     /// the free-guidance damping of the first demonstration, F_tau = -D_0 v.
     pub d0_translation: f64,
-    /// Diagonal of `D_0`, rotational part, N m s/rad.
+    /// Diagonal of `D_0`, rotational part, N m s/rad. Default 1 (was 0.5; a one-off study
+    /// of the pick-and-place simulation, 10 seeds of 90 s per value, with the sweep's
+    /// figures for the default in README Results). At kappa near 0 it is
+    /// most of the wrist's damping in the person's grip; with 0.5 the wrist still swung at
+    /// the cues, demonstrations began in motion and the re-fits learned the swing. Without
+    /// fixtures 1 of 10 practised seeds reached autonomy with 0.5, 6 with 1, 5 with 2, none
+    /// with 4 (the wrist then follows the reference's angular velocity too firmly); with
+    /// fixtures, nominal operator: 10 of 10 in 6 [5, 8] demonstrations with 0.5, 10 of 10
+    /// in 5 [4, 7] with 1, 8 of 10 with 2).
     pub d0_rotation: f64,
     /// Recompute the Lambda_x-dependent factor of `D` every this many cycles (1 = every
     /// cycle); kappa enters every cycle exactly (`D = sqrt(kappa) G(Lambda_x) + D_0`). `D`
@@ -192,7 +200,7 @@ impl Default for Params {
             delta_v: 0.5,
             damping_ratio: 1.0,
             d0_translation: 10.0,
-            d0_rotation: 0.5,
+            d0_rotation: 1.0,
             damping_update_period: 10,
             goal_tolerance_m: 1e-4,
             goal_tolerance_rad: 1e-3,
