@@ -186,7 +186,7 @@ def test_modification_is_penetrated_relearned(modification_runs: list[dict]) -> 
                    "resumes at the 0.5/s phase-acceleration bound and is still behind when the person cues the segment's end")
 def test_modification_fixture_reentered_and_relearned_within_5_mm(modification_runs: list[dict]) -> None:
     """Fig. 6's re-entry and the issue's 5 mm: not met on every seed (measured: re-entry
-    on neither of seeds 0 and 2; the re-fitted DMP within 6.1 and 3.8 mm)."""
+    on neither of seeds 0 and 2; the re-fitted DMP within 4.2 and 5.05 mm)."""
     for m in modification_runs:
         assert m["fixture_reentered"]
         assert m["relearned_path_max_deviation_m"] <= 0.005
