@@ -165,6 +165,29 @@ def test_nominal_operator_reaches_autonomy_with_fixtures() -> None:
     assert m["peak_feedforward_Nm"] < 2.0
 
 
+def test_without_fixtures_more_demonstrations_and_more_effort() -> None:
+    """Fig. 7 against Fig. 5, the practised operator, seed 0. Regime, stated: without
+    fixtures only 6 of 10 practised seeds (and no nominal one) reach autonomy within 90 s
+    (README, Results); seed 0 is one of the six. With the previous rotational damping
+    floor (d0_rotation = 0.5) the no-fixture run of this seed diverged; this test fails
+    with it."""
+    from dataclasses import replace
+
+    from progauto.operator import OperatorParams
+
+    op = replace(OperatorParams(), timing_std=0.0)
+    with_f, _ = scenarios.run_pick_and_place(fixtures=True, seed=0, duration_s=60.0, operator=op)
+    without, _ = scenarios.run_pick_and_place(fixtures=False, seed=0, duration_s=60.0, operator=op)
+    assert with_f["demonstrations_to_autonomy"] is not None
+    assert without["demonstrations_to_autonomy"] is not None
+    assert without["demonstrations_to_autonomy"] > with_f["demonstrations_to_autonomy"]
+    assert without["human_effort_to_autonomy_Ns"] > with_f["human_effort_to_autonomy_Ns"]
+    assert without["rms_tracking_error_m"] > with_f["rms_tracking_error_m"]
+    for m in (with_f, without):
+        assert m["energy_balance_max_J"] <= 0.01
+        assert m["peak_feedforward_Nm"] < 2.0
+
+
 @pytest.fixture(scope="module")
 def modification_runs() -> list[dict]:
     return [scenarios.run_modification(seed=s, duration_s=125.0)[0] for s in (0, 2)]
