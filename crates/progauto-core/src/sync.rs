@@ -137,8 +137,8 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
     let eo = deadband3(&x_err.fixed_rows::<3>(3).into_owned(), band_o);
     let mut dot = 0.0;
     for k in 0..3 {
-        dot += ep[k] * m[k] * v_d[k];
-        dot += eo[k] * m[k + 3] * v_d[k + 3];
+        // (Summed as in xi_with_speed, so that its terms at 0 give this bit for bit.)
+        dot += ep[k] * (m[k] * v_d[k]) + eo[k] * (m[k + 3] * v_d[k + 3]);
     }
     1.0 + p.n_y * dot
 }
@@ -176,8 +176,8 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
 /// `max_phase_accel` 0.5/s was stable without fixtures on those two seeds and reached
 /// autonomy in 5-6 demonstrations, 4 with fixtures (0.5/s alone, without this term, still
 /// diverges). The price of 0.5/s: a pause from nominal speed takes 2 s. Over 10 seeds
-/// and with today's defaults the loop without fixtures still drifts (README, Results:
-/// 1 of 10 practised seeds reach autonomy).
+/// and with today's defaults the loop without fixtures still drifts on some (README,
+/// Results: 6 of 10 practised seeds reach autonomy).
 ///
 /// **Time offset** (`r_x`, `sync_offset_rate`). Inside the deadband (8) does nothing, so
 /// a person whose timing differs from the last demonstration by a few percent keeps a
@@ -190,11 +190,14 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
 /// phase to remove it in `1/r_x`. It uses only the part of the error inside the band
 /// (beyond the band (8) takes over, and the term stays bounded by the band). The
 /// weight `w`: without fixtures an in-band offset costs the person force only through
-/// `kappa K`, and the full term there made the no-fixture loop worse (measured), so it
-/// is scaled by kappa. Measured over 8 seeds of the nominal operator with fixtures
-/// (70 s): `r_x` = 10/s reaches autonomy on all 8 (4-7 demonstrations), 20/s
-/// on none of 4 seeds (against the phase-acceleration bound the loop turns bang-bang),
-/// 5/s on 2 of 4; the practised operator is unchanged (4-5). Like the speed term it leaves (30) untouched.
+/// `kappa K`, and the full term there made the no-fixture loop worse, so it is scaled by
+/// kappa (with today's defaults, practised operator, 10 seeds of 90 s without fixtures:
+/// 6 reach autonomy with the kappa weight, none with weight 1). Measured over 8 seeds of
+/// the nominal operator with fixtures (70 s), with the defaults of that time (the DMP
+/// started at rest, `d0_rotation` 0.5): `r_x` = 10/s reaches autonomy on all 8 (4-7
+/// demonstrations), 20/s on none of 4 seeds (against the phase-acceleration bound the
+/// loop turns bang-bang), 5/s on 2 of 4; the practised operator was unchanged (4-5).
+/// Like the speed term it leaves (30) untouched.
 #[must_use]
 pub fn xi_with_speed(
     x_err: &Vector6<f64>,
@@ -204,22 +207,27 @@ pub fn xi_with_speed(
     m: &[f64; 6],
     offset_weight: f64,
 ) -> f64 {
-    let base = xi(x_err, v_d, p, m);
-    let r_x = p.sync_offset_rate * offset_weight;
-    if p.sync_speed_gain == 0.0 && r_x == 0.0 {
-        return base;
-    }
+    // The deadbanded error of (8) and its complement inside the band, computed once.
     let ep = x_err.fixed_rows::<3>(0).into_owned();
     let eo = x_err.fixed_rows::<3>(3).into_owned();
-    let ep_in = ep - deadband3(&ep, p.deadband_position_m);
-    let eo_in = eo - deadband3(&eo, (p.deadband_orientation_rad / 2.0).sin());
+    let ep_db = deadband3(&ep, p.deadband_position_m);
+    let eo_db = deadband3(&eo, (p.deadband_orientation_rad / 2.0).sin());
+    let (ep_in, eo_in) = (ep - ep_db, eo - eo_db);
+    let mut dot_db = 0.0;
     let mut num_v = 0.0;
     let mut num_x = 0.0;
     let mut den = 0.0;
     for k in 0..3 {
-        num_v += v_err[k] * m[k] * v_d[k] + v_err[k + 3] * m[k + 3] * v_d[k + 3];
-        num_x += ep_in[k] * m[k] * v_d[k] + eo_in[k] * m[k + 3] * v_d[k + 3];
-        den += v_d[k] * m[k] * v_d[k] + v_d[k + 3] * m[k + 3] * v_d[k + 3];
+        let (mv_p, mv_o) = (m[k] * v_d[k], m[k + 3] * v_d[k + 3]);
+        dot_db += ep_db[k] * mv_p + eo_db[k] * mv_o;
+        num_v += v_err[k] * mv_p + v_err[k + 3] * mv_o;
+        num_x += ep_in[k] * mv_p + eo_in[k] * mv_o;
+        den += v_d[k] * mv_p + v_d[k + 3] * mv_o;
+    }
+    let base = 1.0 + p.n_y * dot_db; // (8), = xi(x_err, v_d, p, m)
+    let r_x = p.sync_offset_rate * offset_weight;
+    if p.sync_speed_gain == 0.0 && r_x == 0.0 {
+        return base;
     }
     let reg = m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
     base + (p.sync_speed_gain * num_v + r_x * num_x) / (den + reg)

@@ -6,30 +6,38 @@ mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use common::*;
 use nalgebra::Vector6;
 use progauto_core::{Controller, Mode, Params};
 
 struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-thread_local! { static ON: Cell<bool> = const { Cell::new(false) }; }
+// Per thread: tests run in parallel threads, and each counts only its own allocations.
+thread_local! {
+    static ON: Cell<bool> = const { Cell::new(false) };
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count() {
+    if ON.with(Cell::get) {
+        ALLOCS.with(|a| a.set(a.get() + 1));
+    }
+}
+
+fn allocs() -> usize {
+    ALLOCS.with(Cell::get)
+}
 
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        if ON.with(Cell::get) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        count();
         System.alloc(l)
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
         System.dealloc(p, l)
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
-        if ON.with(Cell::get) {
-            ALLOCS.fetch_add(1, Ordering::Relaxed);
-        }
+        count();
         System.realloc(p, l, n)
     }
 }
@@ -93,18 +101,17 @@ fn step_never_allocates() {
     for m in ["Free", "Guided", "Autonomous", "Dwell"] {
         assert!(modes.contains(m), "mode {m} never visited");
     }
-    assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations inside step");
+    assert_eq!(allocs(), 0, "allocations inside step");
 }
 
 #[test]
 fn the_counter_counts() {
-    // The allocator above does see allocations made while counting is on.
-    let before = ALLOCS.load(Ordering::Relaxed);
+    // The allocator above does see allocations made while counting is on (this thread's
+    // counter only, so the test above, on another thread, is not disturbed).
+    let before = allocs();
     ON.with(|c| c.set(true));
     let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(10));
     ON.with(|c| c.set(false));
     drop(v);
-    // Other tests run on other threads with counting off; this thread added one.
-    assert!(ALLOCS.load(Ordering::Relaxed) >= before + 1);
-    ALLOCS.fetch_sub(1, Ordering::Relaxed);
+    assert_eq!(allocs(), before + 1);
 }
