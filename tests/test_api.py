@@ -1195,16 +1195,16 @@ def bad_quaternion(valid: F64) -> st.SearchStrategy[Bad]:
     return st.one_of(non_unit, _non_finite_arrays(valid), _wrong_shapes((4,)), _wrong_types((4,)))
 
 
-def bad_spd(valid: F64, symmetry_checked: bool = True) -> st.SearchStrategy[Bad]:
-    """Garbage for a symmetric positive definite matrix. ``symmetry_checked=False``: the
-    call does not check symmetry (none left: task_space now rejects an asymmetric M)."""
+def bad_spd(valid: F64) -> st.SearchStrategy[Bad]:
+    """Garbage for a symmetric positive definite matrix (an asymmetric one included: every
+    call that takes one rejects it)."""
     n = valid.shape[0]
     not_spd = [-valid, np.zeros((n, n)), valid - 10 * np.eye(n) * np.abs(valid).max()]
     nonsym = valid.copy()
     nonsym[0, 1] += 1.0
     return st.one_of(
         st.sampled_from(not_spd).map(Bad),
-        st.just(Bad(nonsym, must_raise=symmetry_checked)),
+        st.just(Bad(nonsym)),
         bad_array(valid),
     )
 
@@ -1383,7 +1383,7 @@ CALLS: dict[str, Call] = {
             "p": lambda: bad_array(P0),
             "q": lambda: bad_quaternion(Q0),
             "f_h": lambda: bad_array(F0),
-            "m": lambda: bad_spd(ROBOT6["m"], symmetry_checked=False),
+            "m": lambda: bad_spd(ROBOT6["m"]),
             "c": lambda: bad_array(ROBOT6["c"]),
             "j": lambda: st.one_of(
                 _non_finite_arrays(ROBOT6["j"]), _wrong_shapes((6, 6)), _wrong_types((6, 6))
@@ -1507,7 +1507,7 @@ CALLS: dict[str, Call] = {
         lambda **a: task_space(**a),
         lambda: dict(ROBOT6),
         {
-            "m": lambda: bad_spd(ROBOT6["m"], symmetry_checked=False),
+            "m": lambda: bad_spd(ROBOT6["m"]),
             "c": lambda: bad_array(ROBOT6["c"]),
             "j": lambda: bad_array(ROBOT6["j"]),
             "j_dot": lambda: bad_array(ROBOT6["j_dot"]),

@@ -77,12 +77,14 @@ def test_wrench_spike_200_n_for_5_ms() -> None:
     k = int(round(12.0 / 0.001))
     assert log["kappa"][k : k + 10].min() == 0.0
     assert np.linalg.norm(log["f_tau"][k : k + 20], axis=1).max() < 100.0
+    # The robot is not thrown out of the fixture by it.
+    assert np.linalg.norm(log["x_err"][k : k + 500, :3], axis=1).max() < pa.Params().r_bar
     assert m["energy_balance_max_J"] <= 0.02
 
 
 def test_stale_wrench_estimate() -> None:
-    """The estimate freezes for 0.5 s: nothing diverges; kappa reacts to the frozen value
-    as it would to the real one."""
+    """The estimate freezes for 0.5 s: nothing diverges, and the controller is fed the
+    value the sensor read when it froze (it cannot tell a frozen reading from a real one)."""
     m, res = _run(Faults(stale_wrench=(11.5, 0.5)), duration=13.0)
     _sane(m, res)
     f = res.log["f_h"]
@@ -161,8 +163,10 @@ def test_near_singularity_damped_inverse_and_flag() -> None:
 
 
 def test_reference_jumping_across_the_fixture_boundary() -> None:
-    """The measured pose jumps from inside the fixture sphere to outside and back: F_v is
-    continuous at the boundary (J_U(1) = 0) and zero outside; no spike."""
+    """The measured pose jumps from the reference to 5 cm off it (outside the 2 cm
+    sphere), back to 1.9 cm (inside), then creeps out across the boundary: F_v is zero
+    outside, goes continuously to zero at the boundary (J_U(1) = 0), and the commanded
+    force stays below the fixture's largest force plus the damping (no spike)."""
     lam = np.diag([3.0, 3.0, 3.0, 0.05, 0.05, 0.05])
     z6 = np.zeros((6, 6))
     q0 = np.array([1.0, 0.0, 0.0, 0.0])
@@ -181,14 +185,35 @@ def test_reference_jumping_across_the_fixture_boundary() -> None:
     c.load_skill_json(teacher.skill_json())
     c.step(0.001, p0, q0, np.zeros(6), np.zeros(6), lam, z6)
     c.start_teaching(1)
-    assert c.mode == "Guided" and dmp.n_kernels > 0
-    forces = []
-    for k in range(600):
-        off = 0.0 if k < 200 else (0.05 if k < 400 else 0.019)
-        r = c.step(0.001, p0 + np.array([0.0, off, 0.0]), q0, np.zeros(6), np.zeros(6), lam, z6)
-        forces.append((r.zeta, np.linalg.norm(r.f_v[:3]), np.linalg.norm(r.f_tau[:3])))
-    arr = np.array(forces)
-    outside = arr[:, 0] >= 1.0
-    assert outside.any() and (arr[outside, 1] == 0.0).all()
+    assert c.mode == "Guided"
+    p_d = p0.copy()
+    rows = []
+    for k in range(800):
+        if k < 200:
+            off = 0.0
+        elif k < 400:
+            off = 0.05
+        elif k < 600:
+            off = 0.019
+        else:
+            off = 0.0195 + (k - 600) * 0.001 / 200  # 19.5 -> 20.5 mm
+        # Offset across the path from where the reference is (the pose follows it).
+        r = c.step(0.001, p_d + np.array([0.0, off, 0.0]), q0, np.zeros(6), np.zeros(6), lam, z6)
+        p_d = np.array(r.p_d)
+        rows.append((r.zeta, np.linalg.norm(r.f_v[:3]), np.linalg.norm(r.f_tau[:3]), off))
+    arr = np.array(rows)
     assert np.isfinite(arr).all()
-    assert arr[:, 2].max() < 200.0
+    zeta, fv, ftau = arr[:, 0], arr[:, 1], arr[:, 2]
+    assert (zeta[210:400] > 1.0).all() and (zeta[410:600] < 1.0).all()  # out, then in
+    assert (fv[zeta >= 1.0] == 0.0).all()
+    assert fv[410:600].min() > 0.1  # inside, the fixture pulls
+    # -> 0 at the boundary, as (1 - zeta)^2: |F_v| = k_vf J_U |M_6 x~| with
+    # J_U = 30 zeta^2 (1 - zeta)^2 and |M_6 x~| <= 5000 * 0.0205, so
+    # |F_v| <= 0.1 * 30 * 102.5 (1 - zeta)^2 (no step at zeta = 1).
+    near = (zeta > 0.99) & (zeta < 1.0)
+    assert near.sum() >= 5
+    assert (fv[near] <= 0.1 * 30.0 * 102.5 * (1.0 - zeta[near]) ** 2 + 1e-12).all()
+    assert fv[near].min() < 1e-3
+    # Largest fixture force: k_vf max(J_U) |M_6 x~| = 0.1 * 1.875 * 5000 * r_bar / sqrt(2)
+    # = 13.3 N (at zeta = 1/2), plus D_0 |v~| = 10 N s/m * 0.1 m/s.
+    assert ftau.max() < 13.3 + 1.0 + 1.0

@@ -213,7 +213,7 @@ def test_wrist_wrench_noise_is_seeded_gaussian():
 def test_wrist_wrench_low_pass_filter_has_the_given_time_constant():
     cutoff_hz = 10.0
     plant = Plant(load_robot(SCENE_XML), filter_cutoff_hz=cutoff_hz)
-    assert plant.wrist_wrench() is not None
+    np.testing.assert_array_equal(plant.wrist_wrench(), np.zeros(6))  # the filter starts at rest
     step = np.array([10.0, 0, 0, 0, 0, 1.0])
     tau_samples = int(round(1.0 / (2 * math.pi * cutoff_hz) / plant.dt))
     for _ in range(tau_samples):

@@ -64,14 +64,14 @@ def _common(p: argparse.ArgumentParser, *, duration: float) -> None:
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
 
 
-def _check_robot(args: argparse.Namespace) -> Optional[str]:
-    """Loads the robot once up front so that a bad MJCF is a clear error, not a traceback."""
+def _check_robot(args: argparse.Namespace) -> Any:
+    """Loads the robot once up front (with ``--ee-site``) so that a bad MJCF is a clear
+    error, not a traceback; the scenarios run on this RobotSpec."""
     from .robot import load_robot
 
     if args.robot is None:
         return None
-    load_robot(args.robot, ee_site=args.ee_site)
-    return str(args.robot)
+    return load_robot(args.robot, ee_site=args.ee_site)
 
 
 def _summary(m: dict[str, Any]) -> str:
@@ -144,8 +144,8 @@ def _demo(args: argparse.Namespace) -> int:
     robot = _check_robot(args)
     op = _operator(args)
     if args.timing_std is None:
-        # The demo's person repeats their timing (a practised operator); with the nominal
-        # 5 % variation autonomy is not reached within the run (README, Results).
+        # The demo's person repeats their timing (a practised operator); the nominal one,
+        # with 5 % variation, takes longer (README, Results).
         op = replace(op, timing_std=0.0)
     out: Path = args.out or Path("runs") / "demo"
     out.mkdir(parents=True, exist_ok=True)

@@ -200,7 +200,7 @@ class Dynamics:
         quat = self._quat_new
         mujoco.mju_mat2Quat(quat, self._rot9)
         # t.quat still holds the previous call's quaternion: keep the sign continuous.
-        if self._has_quat_prev and sum(a * b for a, b in zip(quat.tolist(), t.quat.tolist())) < 0.0:
+        if self._has_quat_prev and mujoco.mju_dot(quat, t.quat) < 0.0:
             np.negative(quat, out=t.quat)
         else:
             np.copyto(t.quat, quat)

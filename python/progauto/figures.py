@@ -11,6 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .sim import rotation_angle  # noqa: E402
+
 if TYPE_CHECKING:
     from .sim import SimResult
 
@@ -124,7 +126,7 @@ def plot_sync_comparison(results: Mapping[str, "SimResult"], path: Path | str) -
         ax.legend(fontsize=8)
         ax = axs[1, j]
         pe = np.linalg.norm(log["x_err"][:, :3], axis=1)
-        oe = np.degrees(2 * np.arcsin(np.clip(np.linalg.norm(log["x_err"][:, 3:], axis=1), 0, 1)))
+        oe = np.degrees(rotation_angle(log["x_err"][:, 3:]))
         ax.plot(t, pe * 1000, lw=0.8, label="|p~| (mm)")
         ax.plot(t, oe, lw=0.8, label="theta_e (deg)")
         ax.set_title("tracking errors")

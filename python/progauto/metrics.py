@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ._core import MODES
+from .sim import rotation_angle
 
 if TYPE_CHECKING:
     from .sim import SimResult
@@ -34,10 +35,6 @@ _GUIDED = MODES.index("Guided")
 _AUTO = MODES.index("Autonomous")
 _DWELL = MODES.index("Dwell")
 _FREE = MODES.index("Free")
-
-
-def _angle(eps: np.ndarray) -> np.ndarray:
-    return 2.0 * np.arcsin(np.clip(np.linalg.norm(eps, axis=-1), 0.0, 1.0))
 
 
 def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
@@ -78,13 +75,14 @@ def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
 def run_metrics(res: "SimResult") -> dict[str, Any]:
     """The metrics of one run, as in ``metrics.json``."""
     log = res.log
-    dt = res.dt
+    # Each step's own length (it differs from res.dt under the dt-jitter fault).
+    dt = res.step_dt if len(res.step_dt) == len(res.person_wrench) else res.dt
     t = log.time[: len(log)]
     mode = log["mode"]
     x_err = log["x_err"]
     ref = (mode == _GUIDED) | (mode == _AUTO) | (mode == _DWELL)
     pe = np.linalg.norm(x_err[:, :3], axis=1)
-    oe = _angle(x_err[:, 3:])
+    oe = rotation_angle(x_err[:, 3:])
     entered = np.flatnonzero(log["autonomy_entered"] > 0.5)
     cyc = log["cycle"]
     m: dict[str, Any] = {}
@@ -100,11 +98,11 @@ def run_metrics(res: "SimResult") -> dict[str, Any]:
     m["rms_orientation_error_rad"] = float(np.sqrt(np.mean(oe[ref] ** 2))) if ref.any() else 0.0
     fp = np.linalg.norm(res.person_wrench[:, :3], axis=1)
     fr = np.linalg.norm(res.person_wrench[:, 3:], axis=1)
-    m["human_effort_Ns"] = float(fp.sum() * dt)
-    m["human_effort_Nms"] = float(fr.sum() * dt)
+    m["human_effort_Ns"] = float(np.sum(fp * dt))
+    m["human_effort_Nms"] = float(np.sum(fr * dt))
     if entered.size:
         k = int(entered[0])
-        m["human_effort_to_autonomy_Ns"] = float(fp[:k].sum() * dt)
+        m["human_effort_to_autonomy_Ns"] = float(np.sum((fp * dt)[:k]))
     else:
         m["human_effort_to_autonomy_Ns"] = None
     x_t = log["x_t"]
@@ -135,7 +133,7 @@ def run_metrics(res: "SimResult") -> dict[str, Any]:
     m["peak_feedforward_N"] = float(np.linalg.norm(ff[:, :3], axis=1).max())
     m["peak_feedforward_Nm"] = float(np.linalg.norm(ff[:, 3:], axis=1).max())
     m["cycles_completed"] = int(cyc[-1]) if len(cyc) else 0
-    m["simulated_s"] = float(len(log) * dt)
+    m["simulated_s"] = float(np.sum(dt)) if np.ndim(dt) else float(len(log) * dt)
     m["wall_time_s"] = float(res.wall_time_s)
     m["fits"] = len(res.fits)
     m["cue_errors"] = len(res.cue_errors)

@@ -145,14 +145,14 @@ def run_pick_and_place(
     seed: int = 0,
     duration_s: float = 70.0,
     operator: Optional[OperatorParams] = None,
-    robot: str | Path | None = None,
+    robot: str | Path | RobotSpec | None = None,
     params: Optional[Params] = None,
     out: Optional[Path] = None,
     progress: bool = False,
     stop_after_autonomous_cycles: Optional[int] = None,
 ) -> tuple[dict[str, Any], SimResult]:
     """Fig. 5 (with fixtures) or Fig. 7 (``fixtures=False``)."""
-    spec = load_robot(robot)
+    spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     prm = (params or Params()).replace(fixtures_enabled=fixtures)
     cfg = SimConfig(
         params=prm,
@@ -178,7 +178,7 @@ def run_modification(
     seed: int = 0,
     duration_s: float = 130.0,
     operator: Optional[OperatorParams] = None,
-    robot: str | Path | None = None,
+    robot: str | Path | RobotSpec | None = None,
     params: Optional[Params] = None,
     out: Optional[Path] = None,
     progress: bool = False,
@@ -193,7 +193,7 @@ def run_modification(
     a practised one who repeats their timing (``timing_std = 0``; every other operator
     parameter nominal). The nominal person (5 % timing variation) reaches autonomy too,
     later (README, Results); the practised one makes the push come at a known cycle."""
-    spec = load_robot(robot)
+    spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     task = pick_and_place_task(spec)
     seg = task.segments[0]
     mid = 0.5 * (seg.positions[1] + seg.positions[2]) + np.array([offset_m, 0.0, 0.0])
@@ -223,14 +223,14 @@ def run_sync_comparison(
     seed: int = 0,
     duration_s: float = 70.0,
     operator: Optional[OperatorParams] = None,
-    robot: str | Path | None = None,
+    robot: str | Path | RobotSpec | None = None,
     params: Optional[Params] = None,
     out: Optional[Path] = None,
     progress: bool = False,
 ) -> tuple[dict[str, Any], dict[str, SimResult]]:
     """Fig. 8: position+orientation synchronisation against position-only (M with its
     orientation block set to zero), the person's timing varying between repetitions."""
-    spec = load_robot(robot)
+    spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     task = sync_task(spec)
     base = params or Params()
     m6 = list(base.m6)

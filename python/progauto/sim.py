@@ -30,7 +30,7 @@ from ._core import Controller, Params
 from .dynamics import Dynamics
 from .errors import StateError
 from .operator import Modification, Operator, OperatorParams, Task
-from .plant import Plant
+from .plant import Plant, _contiguous_view
 from .record import SignalLog, signal_slices
 from .robot import RobotSpec, load_robot
 
@@ -206,13 +206,10 @@ def simulate(
     data = plant.data
     # A view of the arm's constraint forces when its dofs are consecutive (a copy per step
     # otherwise).
-    qc_arm = (
-        data.qfrc_constraint[int(arm_dof[0]) : int(arm_dof[-1]) + 1]
-        if len(arm_dof) and np.all(np.diff(arm_dof) == 1)
-        else None
-    )
+    qc_arm = _contiguous_view(data.qfrc_constraint, arm_dof)
     faults = config.faults
-    drops = list(faults.dropped_cycles)
+    drops = sorted(faults.dropped_cycles)
+    next_drop = 0
     drop_left = 0
     missed = 0.0
     jitter = float(faults.dt_jitter)
@@ -301,9 +298,10 @@ def simulate(
             drop_left -= 1
             missed += step_dt
         else:
-            for t0, n_drop in drops:
-                if abs(t - t0) < 0.5 * dt and n_drop > 0:
-                    drop_left = n_drop
+            # The first step at (or, under dt jitter, past) a drop's start time starts it.
+            while next_drop < len(drops) and t >= drops[next_drop][0] - 0.5 * dt:
+                drop_left = max(drop_left, drops[next_drop][1])
+                next_drop += 1
             if drop_left > 0:
                 drop_left -= 1
                 missed += step_dt
@@ -422,5 +420,3 @@ def rotation_angle(q_err_eps: NDArray[np.float64]) -> NDArray[np.float64]:
     """theta_e = 2 asin |eps_e| for rows of eps_e."""
     return 2.0 * np.arcsin(np.clip(np.linalg.norm(q_err_eps, axis=-1), 0.0, 1.0))
 
-
-_ = math

@@ -83,7 +83,7 @@ pub enum Error {
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// Checks that every element of `values` is finite.
-pub(crate) fn check_finite(argument: &'static str, values: &[f64]) -> Result<()> {
+pub fn check_finite(argument: &'static str, values: &[f64]) -> Result<()> {
     for (index, &value) in values.iter().enumerate() {
         if !value.is_finite() {
             return Err(Error::NonFinite {
@@ -97,7 +97,7 @@ pub(crate) fn check_finite(argument: &'static str, values: &[f64]) -> Result<()>
 }
 
 /// Checks that `dt` is a usable control period.
-pub(crate) fn check_dt(dt: f64) -> Result<()> {
+pub fn check_dt(dt: f64) -> Result<()> {
     if !(dt > 0.0 && dt <= 0.1) {
         return Err(Error::InvalidDt { dt });
     }

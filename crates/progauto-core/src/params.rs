@@ -215,6 +215,9 @@ impl Default for Params {
     }
 }
 
+/// Largest accepted `max_speedup` (the fastest a DMP ever runs, as a multiple of `1/tau_s`).
+pub const MAX_SPEEDUP: f64 = 100.0;
+
 /// Upper bound on the number of kernels (fixed-size storage keeps the step allocation-free).
 pub const MAX_KERNELS: usize = 256;
 
@@ -290,7 +293,13 @@ impl Params {
                 non_negative("sync_weights", w)?;
             }
         }
-        within("max_speedup", self.max_speedup, 1.0, 100.0, "in [1, 100]")?;
+        within(
+            "max_speedup",
+            self.max_speedup,
+            1.0,
+            MAX_SPEEDUP,
+            "in [1, 100]",
+        )?;
         within(
             "sync_speed_gain",
             self.sync_speed_gain,

@@ -351,19 +351,7 @@ fn all_finite(parts: &[&[f64]]) -> bool {
 
 /// Checks that every value of `values` is finite (the error names `argument`).
 fn check_finite_arg(py: Python<'_>, argument: &'static str, values: &[f64]) -> PyResult<()> {
-    for (index, &value) in values.iter().enumerate() {
-        if !value.is_finite() {
-            return Err(to_py(
-                py,
-                core::Error::NonFinite {
-                    argument,
-                    index,
-                    value,
-                },
-            ));
-        }
-    }
-    Ok(())
+    core::error::check_finite(argument, values).map_err(|e| to_py(py, e))
 }
 
 // ---------------------------------------------------------------- arrays out
@@ -1012,28 +1000,14 @@ impl PyDmp {
 }
 
 /// Largest speed-up of a DMP (the upper limit of `Params.max_speedup`).
-const MAX_SPEEDUP: f64 = 100.0;
+const MAX_SPEEDUP: f64 = core::params::MAX_SPEEDUP;
 
 fn core_check_dt(py: Python<'_>, dt: f64) -> PyResult<()> {
-    if !(dt > 0.0 && dt <= 0.1) {
-        return Err(to_py(py, core::Error::InvalidDt { dt }));
-    }
-    Ok(())
+    core::error::check_dt(dt).map_err(|e| to_py(py, e))
 }
 
 fn check_pose(py: Python<'_>, p: &Vector3<f64>, q: &Quat) -> PyResult<()> {
-    for (i, v) in p.iter().enumerate() {
-        if !v.is_finite() {
-            return Err(to_py(
-                py,
-                core::Error::NonFinite {
-                    argument: "p0",
-                    index: i,
-                    value: *v,
-                },
-            ));
-        }
-    }
+    core::error::check_finite("p0", p.as_slice()).map_err(|e| to_py(py, e))?;
     core::quaternion::check_unit("q0", q).map_err(|e| to_py(py, e))
 }
 
@@ -1513,8 +1487,7 @@ impl PyController {
         q_joint: Option<&SVector<f64, N>>,
         tau_out: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let prm = self.inner.params().clone();
-        let ts = core::taskspace::task_space(&x.m, &x.c, &x.j, &x.jd, &x.qd, &prm)
+        let ts = core::taskspace::task_space(&x.m, &x.c, &x.j, &x.jd, &x.qd, self.inner.params())
             .map_err(|e| to_py(py, e))?;
         let m = Measurement {
             p,
@@ -1538,8 +1511,14 @@ impl PyController {
             (Some(qj), Some(r)) => Some((qj, r)),
             _ => None,
         };
-        let tau =
-            core::taskspace::joint_torque_with_posture(&ts, &x.j, &out.f_tau, &x.qd, posture, &prm);
+        let tau = core::taskspace::joint_torque_with_posture(
+            &ts,
+            &x.j,
+            &out.f_tau,
+            &x.qd,
+            posture,
+            self.inner.params(),
+        );
         let mut applied = tau;
         let clipped = match N {
             6 => self.limiter6.as_mut().map(|l| {
