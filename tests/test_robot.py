@@ -131,18 +131,25 @@ def test_jdot_matches_finite_differences_of_j(model_pair):
 
 
 def test_compute_reuses_its_arrays_and_symmetrises_m(model_pair):
+    """M, C, g, p and quat are the same arrays on every call (M, C, g are Pinocchio's own
+    storage), overwritten in place; J and J_dot are Pinocchio's fresh arrays. M is
+    symmetrised in place (crba fills its upper triangle only)."""
     spec, dyn = model_pair
     q = np.array(spec.home_q)
     first = dyn.compute(q, np.zeros(spec.n_arm))
-    arrays = [a for a in first]
+    kept = [first.M, first.C, first.g, first.p, first.quat]
+    before = [a.copy() for a in kept]
+    j_before = first.J.copy()
     second = dyn.compute(q + 0.1, np.ones(spec.n_arm))
-    assert second is first
-    for a, b in zip(arrays, second, strict=True):
+    for a, b in zip(kept, [second.M, second.C, second.g, second.p, second.quat], strict=True):
         assert a is b
+    assert second.M is dyn.data.M or np.shares_memory(second.M, dyn.data.M)
+    # Overwritten in place: the first call's arrays now hold the second call's values.
+    for a, b in zip(kept, before, strict=True):
+        assert not np.array_equal(a, b)
+    assert not np.array_equal(second.J, j_before)
     np.testing.assert_array_equal(second.M, second.M.T)
     assert np.all(np.linalg.eigvalsh(second.M) > 0)
-    for a in second[:5]:
-        assert a.flags.c_contiguous
 
 
 def test_quaternion_sign_is_continuous_along_a_path(model_pair):

@@ -39,7 +39,10 @@ _AGREEMENT_TOL = 1e-8
 class DynamicsTerms(NamedTuple):
     """The arrays :meth:`Dynamics.compute` fills (n = number of arm joints).
 
-    The same arrays are overwritten by every call: copy them to keep values.
+    Every call may overwrite them: copy them to keep values. ``M``, ``C`` and ``g`` are
+    Pinocchio's own storage (no copy per call; ``M`` symmetrised in place), ``p`` and
+    ``quat`` are arrays of the :class:`Dynamics`, both the same on every call; ``J`` and
+    ``Jdot`` are new arrays from Pinocchio on every call.
 
     Attributes:
         M: joint-space inertia matrix incl. armature (kg m^2), (n, n), symmetric.
@@ -127,29 +130,23 @@ class Dynamics:
         self.data = model.createData()
         self.frame_id = int(model.getFrameId(spec.ee_site))
         self.n = n = model.nv
-        self.terms = DynamicsTerms(
-            M=np.zeros((n, n)),
-            C=np.zeros((n, n)),
-            g=np.zeros(n),
-            J=np.zeros((6, n)),
-            Jdot=np.zeros((6, n)),
-            p=np.zeros(3),
-            quat=np.array([1.0, 0.0, 0.0, 0.0]),
-        )
         self._lower = np.tril(np.ones((n, n), dtype=bool), -1)
         # Live views of Pinocchio's own storage (allocated once in Data, written in place by
-        # the algorithms): cached to save a wrapper per access. The construction-time check
-        # below, and tests/test_robot.py, would see stale values.
+        # the algorithms): the terms hand them out without a copy.
         self._pin_M = self.data.M
         self._pin_C = self.data.C
         self._pin_g = self.data.g
         self._placement = self.data.oMf[self.frame_id]
-        self._rot = np.zeros((3, 3))
-        self._rot9 = self._rot.reshape(9)
-        self._quat_new = np.zeros(4)
-        self._has_quat_prev = False
+        self._p = np.zeros(3)
+        self._quat = np.array([1.0, 0.0, 0.0, 0.0])
+        # (0, 0, 0, 0): no sign preference for the first call.
+        self._quat_prev = (0.0, 0.0, 0.0, 0.0)
+        self.terms = DynamicsTerms(
+            self._pin_M, self._pin_C, self._pin_g, np.zeros((6, n)), np.zeros((6, n)),
+            self._p, self._quat,
+        )
         self._check_against_mujoco()
-        self._has_quat_prev = False
+        self._quat_prev = (0.0, 0.0, 0.0, 0.0)
 
     @property
     def mass_with_gripper(self) -> float:
@@ -177,34 +174,35 @@ class Dynamics:
             qd: arm joint velocities (rad/s), shape (n,), float64.
 
         Returns:
-            :attr:`terms`, the same preallocated arrays every call (overwritten in place).
+            :attr:`terms` (see :class:`DynamicsTerms` for which arrays are reused).
         """
-        model, data, t = self.model, self.data, self.terms
-        fid = self.frame_id
+        model, data, fid = self.model, self.data, self.frame_id
         pin.computeJointJacobiansTimeVariation(model, data, q, qd)
         pin.updateFramePlacement(model, data, fid)
         pin.crba(model, data, q)
         pin.computeCoriolisMatrix(model, data, q, qd)
         pin.computeGeneralizedGravity(model, data, q)
-        np.copyto(t.M, self._pin_M)
-        np.copyto(t.M, t.M.T, where=self._lower)  # crba's upper triangle is the reference
-        np.copyto(t.C, self._pin_C)
-        np.copyto(t.g, self._pin_g)
-        np.copyto(t.J, pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED))
-        np.copyto(
-            t.Jdot, pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED)
+        m = self._pin_M
+        np.copyto(m, m.T, where=self._lower)  # crba fills the upper triangle only
+        # Position and quaternion in one call ([x, y, z, qx, qy, qz, qw]).
+        x, y, z, qx, qy, qz, qw = pin.SE3ToXYZQUAT(self._placement).tolist()
+        self._p[:] = (x, y, z)
+        # The previous call's quaternion: keep the sign continuous (q and -q are the
+        # same orientation).
+        pw, px, py, pz = self._quat_prev
+        if pw * qw + px * qx + py * qy + pz * qz < 0.0:
+            qw, qx, qy, qz = -qw, -qx, -qy, -qz
+        self._quat_prev = (qw, qx, qy, qz)
+        self._quat[:] = self._quat_prev
+        self.terms = t = DynamicsTerms(
+            m,
+            self._pin_C,
+            self._pin_g,
+            pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
+            pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
+            self._p,
+            self._quat,
         )
-        placement = self._placement
-        np.copyto(t.p, placement.translation)
-        np.copyto(self._rot, placement.rotation)
-        quat = self._quat_new
-        mujoco.mju_mat2Quat(quat, self._rot9)
-        # t.quat still holds the previous call's quaternion: keep the sign continuous.
-        if self._has_quat_prev and mujoco.mju_dot(quat, t.quat) < 0.0:
-            np.negative(quat, out=t.quat)
-        else:
-            np.copyto(t.quat, quat)
-        self._has_quat_prev = True
         return t
 
     def _check_against_mujoco(self) -> None:

@@ -232,10 +232,9 @@ def simulate(
     person = np.zeros((steps + 1, 6))
     torques = np.zeros((steps + 1, spec.n_arm))
     ctrl_torques = np.zeros((steps + 1, spec.n_arm))
-    dts = np.zeros(steps + 1)
+    dts = np.full(steps + 1, dt)
     external = np.zeros((steps + 1, 6))
     tau = np.zeros(n)
-    w_person = np.zeros(6)
     fits: list[tuple[float, int]] = []
     segment_goals: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]] = []
     ended_col = signal_slices()["segment_ended"].start
@@ -259,31 +258,41 @@ def simulate(
     parked = 0
     autonomy_cycle: Optional[int] = None
     t = 0.0
+    # Hoisted out of the loop (attribute lookups cost per step).
+    let_go_at = faults.let_go_at_s
+    spike = faults.wrench_spike
+    stale_at = faults.stale_wrench
+    # The arm's joint state as live views of MuJoCo's arrays when its joints are
+    # consecutive (read before the plant steps, so no copy is needed), else copies.
+    q_view, qd_view = plant._qpos_view, plant._qvel_view
+    log_rows, log_time = log.rows, log.time
+    op_step, dyn_compute, step_robot = op.step, dyn.compute, ctrl.step_robot
     wall0 = time.perf_counter()
     k_done = 0
     for k in range(steps):
         if not teaching and t >= t_teach - 1e-12:
             ctrl.start_teaching(len(task.segments), gripper_closed=bool(has_gripper and config.gripper_closed_at_start))
             teaching = True
-        q = plant.q
-        qd = plant.qd
-        terms = dyn.compute(q, qd)
+        q = q_view if q_view is not None else plant.q
+        qd = qd_view if qd_view is not None else plant.qd
+        terms = dyn_compute(q, qd)
         p = terms.p
         quat = terms.quat
         v = robot_v[k]
         np.matmul(terms.J, qd, out=v)
-        _, cue = op.step(t, p, quat, v, autonomous=ctrl.autonomous, out=w_person)
-        if faults.let_go_at_s is not None and t >= faults.let_go_at_s:
+        w_person = person[k]
+        _, cue = op_step(t, p, quat, v, ctrl.autonomous, w_person)
+        if let_go_at is not None and t >= let_go_at:
             w_person[:] = 0.0
             cue = False
         f_h = plant.wrist_wrench(w_person)
-        if faults.wrench_spike is not None:
-            t0, fs, dur = faults.wrench_spike
+        if spike is not None:
+            t0, fs, dur = spike
             if t0 <= t < t0 + dur:
                 f_h = f_h.copy()
                 f_h[0] += fs
-        if faults.stale_wrench is not None:
-            t0, dur = faults.stale_wrench
+        if stale_at is not None:
+            t0, dur = stale_at
             if t0 <= t < t0 + dur:
                 if stale is None:
                     stale = f_h.copy()
@@ -292,6 +301,7 @@ def simulate(
         if jitter > 0.0:
             step_dt = dt * (1.0 + float(rng.uniform(-jitter, jitter)))
             plant.model.opt.timestep = step_dt
+            dts[k] = step_dt
         ran = False
         if drop_left > 0:
             # Lost cycle: the robot repeats the last command, the controller does not run.
@@ -306,17 +316,16 @@ def simulate(
                 drop_left -= 1
                 missed += step_dt
             else:
-                ctrl.step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, tau, q)
+                ctrl_tau = ctrl_torques[k]
+                step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, ctrl_tau, q)
                 missed = 0.0
                 ran = True
-                ctrl_torques[k] = tau
-                tau += terms.g
+                np.add(ctrl_tau, terms.g, out=tau)
                 if limits:
                     external_clip[:] = ctrl.clip_wrench
         if not ran and k > 0:
             ctrl_torques[k] = ctrl_torques[k - 1]
         torques[k] = tau
-        dts[k] = step_dt
         # The loop's own arrays, finite by construction (the core's output plus Pinocchio's
         # g; the operator's validated wrench): the plant's input checks are skipped.
         plant._step_trusted(tau, w_person)
@@ -328,21 +337,22 @@ def simulate(
         # (The person's part is added after the loop: external = person + this.)
         if data.nefc:
             qc = qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
-            if qc.any():
-                external[k, :] = ctrl.task_force(qc)
+            ctrl.task_force(qc, external[k])
         if limits:
             # What the torque limits removed is a wrench the controller did not command.
             external[k, :] += external_clip
-        log.append(ctrl, t)
-        if log.rows[k, ended_col] > 0.5:
+        # (SignalLog.append, inlined; the log's length is set after the loop.)
+        row = log_rows[k]
+        ctrl.record_into(row)
+        log_time[k] = t
+        if row[ended_col] > 0.5:
             # The goal of the DMP that ran (a re-fit may replace it within this step).
-            seg_dmp = ctrl.segment_dmp(int(log.rows[k, segment_col]))
+            seg_dmp = ctrl.segment_dmp(int(row[segment_col]))
             if seg_dmp is not None:
                 segment_goals.append((k, seg_dmp.goal_position, seg_dmp.goal_orientation))
         t += step_dt - dt
         robot_p[k] = p
         robot_q[k] = quat
-        person[k] = w_person
         t += dt
         k_done = k + 1
         rec_closed = ctrl.gripper_closed
@@ -386,6 +396,7 @@ def simulate(
             bar.update(1000)
         if callback is not None and k % 1000 == 999:
             callback(k + 1, steps)
+    log.n = k_done
     external[:k_done] += person[:k_done]
     wall = time.perf_counter() - wall0
     if bar is not None:

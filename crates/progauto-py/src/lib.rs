@@ -1779,12 +1779,15 @@ impl PyController {
     }
 
     /// ``J_bar^T tau`` (6,) with the ``J_bar`` of the last :meth:`step_robot`: the
-    /// task-space wrench equivalent to the joint torque ``tau`` (n,).
+    /// task-space wrench equivalent to the joint torque ``tau`` (n,). With ``out`` (a
+    /// writable float64 (6,) array) the wrench is written there and ``None`` returned.
+    #[pyo3(signature = (tau, out=None))]
     fn task_force<'py>(
         &self,
         py: Python<'py>,
         tau: &Bound<'py, PyAny>,
-    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
         let n = self.last_n;
         if n == 0 {
             return Err(raise(
@@ -1802,7 +1805,13 @@ impl PyController {
             SMatrix::<f64, 7, 6>::from_column_slice(&self.last_j_bar).transpose()
                 * SVector::<f64, 7>::from_column_slice(&t)
         };
-        Ok(arr1(py, f.as_slice()))
+        match out {
+            Some(o) => {
+                write_out(py, o, "out", f.as_slice())?;
+                Ok(None)
+            }
+            None => Ok(Some(arr1(py, f.as_slice()))),
+        }
     }
 
     /// The record of the last step (fresh arrays).
