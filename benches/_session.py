@@ -237,7 +237,7 @@ def record_guided(
     """Teaches the task (unless ``skill_json`` is given) and runs a guided session in
     closed loop: the person takes ``duration`` s for the reach (taught: 2 s) along a path
     offset by ``offset`` m, and pushes with ``push_force`` N at ``push_at`` s. Returns every input and output."""
-    params = params or progauto.Params(max_phase_accel=4.0, sync_speed_gain=0.0, sync_offset_rate=0.0)
+    params = params or progauto.Params(max_phase_accel=4.0, sync_form="paper", sync_speed_gain=0.0, sync_offset_rate=0.0)
     lam = arm_like_lambda()
     c_x = small_c_x()
     task = Task()

@@ -46,7 +46,7 @@ def _params(**kw: object) -> progauto.Params:
     """The sessions were designed around the fast phase-acceleration bound (4/s): deep
     pauses and the speed-up bound within a few seconds. The agreement itself holds for any
     parameters; the defaults (0.5/s, the relative-speed term) are exercised by `defaults` below."""
-    return progauto.Params(**{"max_phase_accel": 4.0, "sync_speed_gain": 0.0, "sync_offset_rate": 0.0, **kw})  # type: ignore[arg-type]
+    return progauto.Params(**{"max_phase_accel": 4.0, "sync_form": "paper", "sync_speed_gain": 0.0, "sync_offset_rate": 0.0, **kw})  # type: ignore[arg-type]
 _POSITION_ONLY = [float(_M6[0])] * 3 + [0.0] * 3
 
 #: name -> (keyword arguments of record_guided, what the session must exercise)
@@ -76,6 +76,8 @@ SESSIONS: dict[str, dict[str, Any]] = {
     "push": dict(),
     # The shipped defaults: phase acceleration 0.5/s and the relative-speed term in xi.
     "defaults": dict(params=progauto.Params()),
+    # (8) as printed with its deadband, plus the relative-speed and in-band offset terms.
+    "paper_form": dict(params=progauto.Params(sync_form="paper")),
     "push_stiff_low_tank": dict(params=_params(kappa_0=0.5, x_t0=0.02)),
     # Fixtures off, position-only synchronisation, a much slower person (long pause).
     "no_fixture_position_only": dict(
@@ -115,6 +117,9 @@ def check_exercised(name: str, s: session.Session) -> None:
     tau_s = s.dmp.tau_s
     if name == "defaults":
         assert s.params.sync_speed_gain > 0.0 and s.params.max_phase_accel < 1.0
+        assert s.params.sync_form == "time_offset" and s.params.sync_offset_rate > 0.0
+    if name == "paper_form":
+        assert s.params.sync_form == "paper" and s.params.sync_offset_rate > 0.0
     if name == "slow_person":
         assert tau.max() > 2.0 * tau_s  # a pause
     if name == "fast_person":

@@ -169,9 +169,9 @@ def test_practised_operator_reaches_autonomy_with_fixtures() -> None:
 
 def test_nominal_operator_reaches_autonomy_with_fixtures() -> None:
     """Regime: the nominal operator (5 % timing variation), fixtures on. Measured over 10
-    seeds in the sweep (README, Results); asserted on one fixed seed. Without the
-    time-offset term of the synchronisation (sync_offset_rate = 0) no seed reached
-    autonomy in 90 s; this test fails with it off."""
+    seeds in the sweep (README, Results); asserted on one fixed seed. With the time-offset
+    rate of the synchronisation at 0 (sync_offset_rate = 0, in the default form or in
+    the paper's) this seed does not reach autonomy in 70 s; this test fails with it off."""
     m, _ = scenarios.run_pick_and_place(fixtures=True, seed=6, duration_s=70.0)
     assert m["demonstrations_to_autonomy"] is not None and m["demonstrations_to_autonomy"] <= 7, m["demonstrations_to_autonomy"]
     assert m["energy_balance_max_J"] <= 0.01
@@ -179,26 +179,22 @@ def test_nominal_operator_reaches_autonomy_with_fixtures() -> None:
     assert m["peak_feedforward_Nm"] < 2.0
 
 
-def test_without_fixtures_more_demonstrations_and_more_effort() -> None:
-    """Fig. 7 against Fig. 5, the practised operator, seed 0. Regime, stated: without
-    fixtures only 6 of 10 practised seeds (and no nominal one) reach autonomy within 90 s
-    (README, Results); seed 0 is one of the six. With the previous rotational damping
-    floor (d0_rotation = 0.5) the no-fixture run of this seed diverged; this test fails
-    with it."""
-    from dataclasses import replace
-
-    from progauto.operator import OperatorParams
-
-    op = replace(OperatorParams(), timing_std=0.0)
-    with_f, _ = scenarios.run_pick_and_place(fixtures=True, seed=0, duration_s=60.0, operator=op)
-    without, _ = scenarios.run_pick_and_place(fixtures=False, seed=0, duration_s=60.0, operator=op)
+def test_without_fixtures_more_demonstrations_and_larger_error() -> None:
+    """Fig. 7 against Fig. 5, the nominal operator, seed 6. Regime, stated (README,
+    Results, 10 seeds of each operator): without fixtures the robot never takes over in
+    fewer demonstrations than with them and the RMS tracking error is larger on every
+    seed (1.4-3.5x); more demonstrations on 2 of 10 practised and 2 of 10 nominal seeds,
+    no autonomy within 90 s on 4 nominal ones; the effort to autonomy is about the same
+    (48 against 48 N s practised, 62 against 61 nominal). Seed 6: 6 against 5."""
+    with_f, _ = scenarios.run_pick_and_place(fixtures=True, seed=6, duration_s=60.0)
+    without, _ = scenarios.run_pick_and_place(fixtures=False, seed=6, duration_s=60.0)
     assert with_f["demonstrations_to_autonomy"] is not None
     assert without["demonstrations_to_autonomy"] is not None
     assert without["demonstrations_to_autonomy"] > with_f["demonstrations_to_autonomy"]
-    assert without["human_effort_to_autonomy_Ns"] > with_f["human_effort_to_autonomy_Ns"]
-    assert without["rms_tracking_error_m"] > with_f["rms_tracking_error_m"]
+    assert without["rms_tracking_error_m"] > 1.4 * with_f["rms_tracking_error_m"]
     for m in (with_f, without):
         assert m["energy_balance_max_J"] <= 0.01
+        assert m["peak_feedforward_N"] < 20.0
         assert m["peak_feedforward_Nm"] < 2.0
 
 

@@ -53,10 +53,12 @@ class Params:
         deadband_orientation_rad: float = ...,
         sync_weights: list[float] | tuple[float, ...] | None = ...,
         sync_law: Literal["phase_rate", "printed"] = ...,
+        sync_form: Literal["time_offset", "paper"] = ...,
         max_speedup: float = ...,
         max_phase_accel: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
+        sync_offset_rate_free: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -104,10 +106,12 @@ class Params:
         deadband_orientation_rad: float = ...,
         sync_weights: list[float] | tuple[float, ...] | None = ...,
         sync_law: Literal["phase_rate", "printed"] = ...,
+        sync_form: Literal["time_offset", "paper"] = ...,
         max_speedup: float = ...,
         max_phase_accel: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
+        sync_offset_rate_free: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -182,6 +186,10 @@ class Params:
     def sync_speed_gain(self) -> float: ...
     @property
     def sync_offset_rate(self) -> float: ...
+    @property
+    def sync_offset_rate_free(self) -> float: ...
+    @property
+    def sync_form(self) -> Literal["time_offset", "paper"]: ...
     @property
     def r_bar(self) -> float: ...
     @property

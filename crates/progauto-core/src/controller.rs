@@ -45,7 +45,7 @@ use crate::dmp::{CartesianDmp, DmpState};
 use crate::error::{check_dt, check_finite, Error, Result};
 use crate::fixture;
 use crate::impedance;
-use crate::params::Params;
+use crate::params::{Params, SyncForm};
 use crate::quaternion::{self as quat, Quat};
 use crate::skill::{Skill, SkillSegment, SKILL_FORMAT_VERSION};
 use crate::stiffness;
@@ -881,15 +881,28 @@ impl Controller {
         let x_err = Vector6::new(p_err[0], p_err[1], p_err[2], q_e[1], q_e[2], q_e[3]);
         let eta_e = q_e[0];
 
-        // Synchronisation (7)-(8): xi from the deadbanded error and v_d (plus the
-        // relative-speed and time-offset terms, see sync::xi_with_speed). v'_d does not depend on the phase
-        // acceleration, so v~ is known before the clock is updated.
+        // Synchronisation (7)-(8): xi from the error and v_d, in the form of
+        // p.sync_form (sync::xi_time_offset, or (8) with its deadband plus terms,
+        // sync::xi_with_speed). v'_d does not depend on the phase acceleration, so v~ is
+        // known before the clock is updated.
         let omega = Vector3::new(m.v[3], m.v[4], m.v[5]);
         let (v_pd, _) = impedance::reference_velocity(&reference.v, &reference.a, &q_e, &omega);
         let v_err = m.v - v_pd;
-        // The time-offset term's weight: 1 with fixtures, kappa without (see sync.rs).
-        let w_offset = if p.fixtures_enabled { 1.0 } else { self.kappa };
-        let xi = sync::xi_with_speed(&x_err, &v_err, &reference.v, p, &self.m_sync, w_offset);
+        let xi = match p.sync_form {
+            SyncForm::TimeOffset => {
+                let rate = if p.fixtures_enabled {
+                    p.sync_offset_rate
+                } else {
+                    p.sync_offset_rate_free
+                };
+                sync::xi_time_offset(&x_err, &v_err, &reference.v, p, &self.m_sync, rate)
+            }
+            SyncForm::Paper => {
+                // The in-band offset term's weight: 1 with fixtures, kappa without.
+                let w_offset = if p.fixtures_enabled { 1.0 } else { self.kappa };
+                sync::xi_with_speed(&x_err, &v_err, &reference.v, p, &self.m_sync, w_offset)
+            }
+        };
         let mut a_d = reference.a;
         if !stopped {
             self.clock.update(xi, dt, p);

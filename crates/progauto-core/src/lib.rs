@@ -10,7 +10,7 @@ pub mod quaternion;
 
 pub use dmp::CartesianDmp;
 pub use error::{Error, Result};
-pub use params::{Params, SyncLaw};
+pub use params::{Params, SyncForm, SyncLaw};
 pub mod controller;
 pub mod fixture;
 pub mod impedance;

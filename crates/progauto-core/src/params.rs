@@ -20,6 +20,23 @@ pub enum SyncLaw {
     Printed,
 }
 
+/// The form of the synchronisation signal `xi` of (8) (see the `sync` module).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SyncForm {
+    /// (8) with its gain normalised by `v_d^T M v_d`: a proportional-derivative law on
+    /// the time by which the robot is ahead of the reference along it,
+    /// `xi = 1 + (r_x x~^T M v_d + g_v v~^T M v_d) / (v_d^T M v_d + M_p v_ref^2)`, with
+    /// `r_x` = `sync_offset_rate` (fixtures on) or `sync_offset_rate_free` (off) and
+    /// `g_v` = `sync_speed_gain`. No deadband and no `n_y`. Default (a departure from the
+    /// paper, measured in `sync::xi_time_offset`).
+    TimeOffset,
+    /// (8) as printed (`n_y`, the deadband of Sec. 3), plus the relative-speed and the
+    /// in-band time-offset terms of `sync::xi_with_speed`; `sync_speed_gain = 0` and
+    /// `sync_offset_rate = 0` give (8) exactly.
+    Paper,
+}
+
 /// Parameters of the progressive-automation controller. Defaults are the paper's (Sec. 3)
 /// where it gives a value; the others are documented choices.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -40,13 +57,15 @@ pub struct Params {
     pub kernel_overlap: f64,
 
     // ---- synchronisation (7)-(9) ----
-    /// `n_y` of (8), intensity of synchronisation. Paper: 100.
+    /// `n_y` of (8), intensity of synchronisation. Paper: 100. Used by
+    /// [`SyncForm::Paper`] only (the default form normalises the gain instead).
     pub n_y: f64,
     /// `a_tau` of (7), 1/s. Paper: 100.
     pub a_tau: f64,
     /// `delta` of (7), dimensionless. Paper: 1e-4.
     pub delta: f64,
-    /// Deadband on the position error used in (8), m. Paper: 8 mm.
+    /// Deadband on the position error used in (8), m. Paper: 8 mm. [`SyncForm::Paper`]
+    /// only, as the next one.
     pub deadband_position_m: f64,
     /// Deadband on the orientation error angle theta_e used in (8), rad. Paper: 5 deg.
     pub deadband_orientation_rad: f64,
@@ -55,22 +74,31 @@ pub struct Params {
     pub sync_weights: Option<[f64; 6]>,
     /// Integration of (7): see [`SyncLaw`].
     pub sync_law: SyncLaw,
+    /// Form of `xi` in (8): see [`SyncForm`].
+    pub sync_form: SyncForm,
     /// Gain `g_v` of the relative-speed term added to (8) (see `sync::xi_with_speed`),
     /// dimensionless; 0 gives the paper's (8) exactly. Default 1.
     pub sync_speed_gain: f64,
-    /// Rate `r_x` (1/s) of the time-offset term added to (8) (see `sync::xi_with_speed`):
-    /// a persistent offset between robot and reference inside the deadband, expressed as
-    /// a time (`x~^T M v_d / v_d^T M v_d`), is removed with time constant `1/r_x`; 0 turns
-    /// the term off. Default 10/s (0.1 s), measured (README, Results).
+    /// Rate `r_x` (1/s) of the time-offset term, with fixtures: the time by which the
+    /// robot is ahead of the reference along it (`x~^T M v_d / v_d^T M v_d`) is removed
+    /// with time constant `1/r_x`. [`SyncForm::TimeOffset`]: the whole error;
+    /// [`SyncForm::Paper`]: the part inside the deadband only (beyond it (8) acts), and
+    /// this rate also without fixtures, weighted by kappa. 0 turns the term off. Default
+    /// 10/s (0.1 s), measured (`sync::xi_time_offset`).
     pub sync_offset_rate: f64,
+    /// `r_x` (1/s) without fixtures, [`SyncForm::TimeOffset`] only. Default 5/s,
+    /// measured (`sync::xi_time_offset`): without the fixture's pull the error the law
+    /// sees is larger, and 10/s saturates the phase-acceleration bound.
+    pub sync_offset_rate_free: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
     /// `1/max_phase_accel` s, so the reference decelerates at most about
     /// `max_phase_accel * |v_nominal|`. Default 0.5/s (0.15 m/s^2 at 0.3 m/s): with the
     /// speed term of `sync_speed_gain` it damps the closed loop without fixtures
-    /// (measured; see `sync::xi_with_speed`; it still drifts there, README); 4/s follows a
-    /// person faster but diverges there.
+    /// (measured; see `sync::xi_with_speed` and `sync::xi_time_offset`); 1-4/s follows a
+    /// person faster but, without fixtures, with larger energy residuals and feedforward
+    /// (the paper's (8) with 4/s diverges there).
     pub max_phase_accel: f64,
 
     // ---- virtual fixture (12)-(23) ----
@@ -176,8 +204,10 @@ impl Default for Params {
             deadband_orientation_rad: 5f64.to_radians(),
             sync_weights: None,
             sync_law: SyncLaw::PhaseRate,
+            sync_form: SyncForm::TimeOffset,
             sync_speed_gain: 1.0,
             sync_offset_rate: 10.0,
+            sync_offset_rate_free: 5.0,
             max_speedup: 2.0,
             max_phase_accel: 0.5,
             r_bar: 0.02,
@@ -310,6 +340,13 @@ impl Params {
         within(
             "sync_offset_rate",
             self.sync_offset_rate,
+            0.0,
+            1000.0,
+            "in [0, 1000] (1/s)",
+        )?;
+        within(
+            "sync_offset_rate_free",
+            self.sync_offset_rate_free,
             0.0,
             1000.0,
             "in [0, 1000] (1/s)",

@@ -11,6 +11,17 @@
 //! the position part shrunk by 8 mm, the orientation part `eps_e` shrunk by
 //! `sin(2.5 deg)` (the deadband applies to `theta_e = 2 asin|eps_e|`).
 //!
+//! # Form of xi (default: normalised)
+//!
+//! By default (`SyncForm::TimeOffset`, [`xi_time_offset`]) the gain of (8) is
+//! normalised by the reference speed, `n_y -> r_x / (v_d^T M v_d + M_p v_ref^2)`, and the
+//! deadband is dropped: `xi - 1` is then `r_x` times the time (s) by which the robot is
+//! ahead of the reference along it, plus a relative-speed term. The same inner product
+//! `x~^T M v_d` as (8), so the same sign and the same cases; a bounded, proportional
+//! demand instead of one that jumps to a bound beyond 8 mm (measured, see
+//! [`xi_time_offset`]). `SyncForm::Paper` ([`xi`], [`xi_with_speed`]) is (8) as printed
+//! plus two terms that are 0 on request.
+//!
 //! # Phase-rate law (default)
 //!
 //! (7) is close to a switch: whenever `xi <= 0`, `tau` heads for `1e4 tau_s` in
@@ -233,8 +244,71 @@ pub fn xi_with_speed(
     base + (p.sync_speed_gain * num_v + r_x * num_x) / (den + reg)
 }
 
-/// `v_ref` of [`xi_with_speed`], m/s.
+/// `v_ref` of [`xi_with_speed`] and [`xi_time_offset`], m/s.
 pub const SPEED_REF_M_PER_S: f64 = 0.01;
+
+/// `xi` of [`SyncForm::TimeOffset`](crate::params::SyncForm::TimeOffset), the default:
+/// (8) with its gain normalised by the reference speed.
+///
+/// ```text
+/// xi = 1 + (r_x x~^T M v_d + g_v v~^T M v_d) / (v_d^T M v_d + M_p v_ref^2)
+/// ```
+///
+/// `x~^T M v_d / v_d^T M v_d` is the time (s) by which the robot is ahead of the
+/// reference along it, `v~^T M v_d / v_d^T M v_d` its speed relative to the reference
+/// along it; the law is proportional-derivative on that time offset, which it removes
+/// with time constant `1/r_x` (`r_x` = `rate`: `sync_offset_rate` with fixtures,
+/// `sync_offset_rate_free` without; `g_v` = `sync_speed_gain`). The paper's (8) is
+/// `1 + n_y x~_db^T M v_d`: the same inner product, so the same sign and the same
+/// situations of Sec. 2.2 (ahead, behind, normal to `v_d`, `v_d = 0`), but with a
+/// constant gain. With the paper's `n_y M_6` (about 1e5 per metre) any error beyond the
+/// 8 mm deadband drives the phase rate to a bound, pause or full speed, and the bounded
+/// phase acceleration turns that into a limit cycle; inside the band (8) does nothing.
+/// Normalised, the demand on the phase rate is the offset in seconds times `r_x`,
+/// whatever the speed; no deadband is needed (a 2 mm lead at 0.3 m/s is 7 ms, a 7 %
+/// speed-up at 10/s). `v_ref` = 1 cm/s bounds it as the DMP pauses; `M_p` is the largest
+/// position weight of `M`. Theorem 1 does not depend on `xi` (it enters only the phase
+/// rate, and (30) is untouched), so it holds.
+///
+/// Measured (pick-and-place, 10 seeds of 90 s each for the practised operator, timing
+/// variation 0, and the nominal one, 5 %; one-off study with
+/// `scenarios.run_pick_and_place(params=...)`, the defaults' sweep is in the README):
+///
+/// | form (rates with / without fixtures) | with fixtures, practised / nominal | without fixtures, practised / nominal | without: worst energy residual, feedforward |
+/// |---|---|---|---|
+/// | `Paper` (10/s, kappa-weighted) | 4 [4, 5] / 5 [4, 7], all seeds | 6 [5, 8] on 6 of 10 / none of 10 | 0.046 J, 43.5 N, 11.6 N m |
+/// | `TimeOffset`, 10 / 10 | the same | 5 [5, 6] on 7 / 6 [5, 6] on 4 | 0.018 J, 17.6 N, 3.2 N m |
+/// | `TimeOffset`, 10 / 7 | the same | 4 [4, 8] on 8 / 5 [5, 6] on 6 | 0.020 J, 12.2 N, 1.8 N m |
+/// | `TimeOffset`, 10 / 5 (default) | the same | 4 [4, 8] on 10 / 6 [5, 7] on 6 | 0.0041 J, 8.9 N, 0.97 N m |
+/// | `TimeOffset`, 10 / 3 | the same | 4 [4, 6] on 10 / 6 [5, 6] on 2 | 0.0039 J, 7.8 N, 0.70 N m |
+/// | `TimeOffset`, 5 / 5 | nominal on 4 of 10 only (6 [5, 8]) | as the default | as the default |
+/// | `TimeOffset`, 20 / 20 | 7 [5, 10] on 7 / 8 [5, 9] on 6 | none of 10 / 1 of 10 | 0.064 J |
+///
+/// With fixtures the error stays inside the band, where both forms act alike (the
+/// results are identical). `max_phase_accel` 1 or 2/s instead of 0.5/s reached
+/// autonomy without fixtures on as many seeds (9 and 8 of 10 practised, 10 / 10) but
+/// with energy residuals of 0.012-0.033 J and feedforward torques of 2-6.5 N m.
+#[must_use]
+pub fn xi_time_offset(
+    x_err: &Vector6<f64>,
+    v_err: &Vector6<f64>,
+    v_d: &Vector6<f64>,
+    p: &Params,
+    m: &[f64; 6],
+    rate: f64,
+) -> f64 {
+    let mut num_v = 0.0;
+    let mut num_x = 0.0;
+    let mut den = 0.0;
+    for k in 0..6 {
+        let mv = m[k] * v_d[k];
+        num_v += v_err[k] * mv;
+        num_x += x_err[k] * mv;
+        den += v_d[k] * mv;
+    }
+    let reg = m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
+    1.0 + (p.sync_speed_gain * num_v + rate * num_x) / (den + reg)
+}
 
 #[cfg(test)]
 mod tests {
@@ -343,5 +417,46 @@ mod tests {
         let w_d = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.5);
         let rot_ahead = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.01);
         assert!(xi_with_speed(&rot_ahead, &zero, &w_d, &p, &m, 1.0) > 1.0);
+    }
+
+    #[test]
+    fn time_offset_form_is_proportional_to_the_lead_in_seconds_whatever_the_speed() {
+        let mut p = Params::default();
+        p.sync_speed_gain = 0.0;
+        let m = p.sync_m();
+        let zero = Vector6::zeros();
+        let reg = m[0] * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
+        // A lead of 20 ms along v_d asks for 1 + r_x * 0.02 at any speed (up to v_ref).
+        for speed in [0.05, 0.2, 0.5] {
+            let v_d = Vector6::new(0.0, speed, 0.0, 0.0, 0.0, 0.0);
+            let ahead = Vector6::new(0.0, 0.02 * speed, 0.0, 0.0, 0.0, 0.0);
+            let x = xi_time_offset(&ahead, &zero, &v_d, &p, &m, 10.0);
+            let expect = 1.0 + 10.0 * 0.02 * (m[1] * speed * speed) / (m[1] * speed * speed + reg);
+            assert!((x - expect).abs() < 1e-12, "{x} vs {expect}");
+            assert!((x - 1.2).abs() < 0.01 * 1.2, "{x}");
+        }
+        // Far beyond the paper's deadband the demand stays proportional: (8) would ask
+        // for thousands (a bound), this asks for 1 + r_x * lead.
+        let v_d = Vector6::new(0.3, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let far = Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let lead_s = 0.05 / 0.3;
+        let x = xi_time_offset(&far, &zero, &v_d, &p, &m, 5.0);
+        assert!((x - (1.0 + 5.0 * lead_s)).abs() < 1e-3, "{x}");
+        assert!(xi(&far, &v_d, &p, &m) > 1000.0);
+        // Behind: slower; across the path, or no reference motion: nominal; rate 0: 1.
+        assert!(xi_time_offset(&-far, &zero, &v_d, &p, &m, 5.0) < 1.0);
+        let across = Vector6::new(0.0, 0.05, 0.02, 0.0, 0.0, 0.0);
+        assert!((xi_time_offset(&across, &zero, &v_d, &p, &m, 5.0) - 1.0).abs() < 1e-15);
+        assert!((xi_time_offset(&far, &zero, &zero, &p, &m, 5.0) - 1.0).abs() < 1e-15);
+        assert_eq!(xi_time_offset(&far, &zero, &v_d, &p, &m, 0.0), 1.0);
+        // The speed term: moving 10 % faster than the reference along it.
+        p.sync_speed_gain = 1.0;
+        let faster = Vector6::new(0.03, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let x = xi_time_offset(&zero, &faster, &v_d, &p, &m, 5.0);
+        assert!((x - 1.1).abs() < 1e-3, "{x}");
+        // Orientation counts through M: a rotation ahead of a rotating reference.
+        let w_d = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.5);
+        let rot_ahead = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.01);
+        assert!(xi_time_offset(&rot_ahead, &zero, &w_d, &p, &m, 5.0) > 1.0);
     }
 }
