@@ -218,9 +218,22 @@ def test_modification_is_penetrated_relearned(modification_runs: list[dict]) -> 
                    "resumes at the 0.5/s phase-acceleration bound and is still behind when the person cues the segment's end")
 def test_modification_fixture_reentered_and_relearned_within_5_mm(modification_runs: list[dict]) -> None:
     """Fig. 6's re-entry and the issue's 5 mm: not met on every seed (measured: re-entry
-    on neither of seeds 0 and 2; the re-fitted DMP within 4.2 and 5.05 mm)."""
+    on neither of seeds 0 and 2, on 1 of seeds 0-4; the re-fitted DMP within 4.2 and
+    5.0 mm)."""
     for m in modification_runs:
         assert m["fixture_reentered"]
         assert m["relearned_path_max_deviation_m"] <= 0.005
+
+
+@pytest.mark.xfail(strict=True, reason="known limit (README): after a modification the teaching loop does not "
+                   "converge again; the re-fitted reference turns the wrist faster than the person")
+def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs: list[dict]) -> None:
+    """The issue's bounds hold in every run, also around a modification: not met
+    (measured, seeds 0 and 2, 125 s: energy residual 0.030 and 0.046 J, peak feedforward
+    torque 5.9 and 9.3 N m, in the cycles after the modification)."""
+    for m in modification_runs:
+        assert m["energy_balance_max_J"] <= 0.01
+        assert m["peak_feedforward_N"] < 20.0
+        assert m["peak_feedforward_Nm"] < 2.0
 
 
