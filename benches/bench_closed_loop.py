@@ -15,11 +15,11 @@ the paper's pick-and-place (MuJoCo plant, Pinocchio dynamics, the core controlle
    nominal operator takes longer, 5-8 demonstrations).
 2. Profile of one loop iteration: a ``--profile-duration`` run of the same scenario
    through the unchanged ``progauto.sim.simulate``, with ``Dynamics``, ``Operator``,
-   ``Plant``, ``SignalLog`` and ``Controller`` in ``progauto.sim`` replaced by thin
+   ``Plant`` and ``Controller`` in ``progauto.sim`` replaced by thin
    subclasses / a proxy that time ``Dynamics.compute``, ``Operator.step``,
    ``Plant.wrist_wrench``, ``Controller.step_robot``, ``Plant.step`` (the loop calls its
    unchecked part, ``Plant._step_trusted``) and
-   ``SignalLog.append`` with ``perf_counter_ns``; "the rest" is the loop's wall time minus
+   ``Controller.record_into`` (the log row of each step) with ``perf_counter_ns``; "the rest" is the loop's wall time minus
    those (the loop body's own Python: ``plant.q``, ``J @ qd``, copies into the result
    arrays, the constraint-force mapping, gripper logic, and the instrumentation's own
    overhead, which is stated). A short cProfile run adds the top functions by own time.
@@ -74,7 +74,7 @@ PARTS = (
     "Plant.wrist_wrench",
     "Controller.step_robot",
     "Plant.step",
-    "SignalLog.append",
+    "Controller.record_into",
 )
 
 # ---------------------------------------------------------------- 1. real-time factor
@@ -212,14 +212,16 @@ def profile_run(duration: float) -> dict[str, Any]:
         # The loop calls Plant._step_trusted (Plant.step without its input checks).
         sim_mod.Plant, {"wrist_wrench": "Plant.wrist_wrench", "_step_trusted": "Plant.step"}, timers
     )
-    log = _timed_subclass(sim_mod.SignalLog, {"append": "SignalLog.append"}, timers)
     real_ctrl = sim_mod.Controller
 
     def make_ctrl(params: Any = None) -> _ControllerProxy:
         c = real_ctrl(params)
-        return _ControllerProxy(c, timers.wrap("Controller.step_robot", c.step_robot))
+        px = _ControllerProxy(c, timers.wrap("Controller.step_robot", c.step_robot))
+        # The loop logs each step's record with record_into (SignalLog.append, inlined).
+        px.record_into = timers.wrap("Controller.record_into", c.record_into)
+        return px
 
-    with _Patched(Dynamics=dyn, Operator=op, Plant=plant, SignalLog=log, Controller=make_ctrl):
+    with _Patched(Dynamics=dyn, Operator=op, Plant=plant, Controller=make_ctrl):
         m, res = scenarios.run_pick_and_place(fixtures=True, seed=0, duration_s=duration)
     steps = len(res.log)
     loop_ns = res.wall_time_s * 1e9

@@ -837,10 +837,10 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
         )
         md += (
             f"\n\nA {pr['duration_s']:g} s run through the unchanged `progauto.sim.simulate` with the parts timed by thin "
-            f"wrappers (subclasses of `Dynamics`, `Operator`, `Plant`, `SignalLog` and a proxy of the `Controller` put into "
+            f"wrappers (subclasses of `Dynamics`, `Operator`, `Plant` and a proxy of the `Controller` put into "
             f"`progauto.sim`): {pr['us_per_step']:.1f} us per step, {pr['real_time_factor_instrumented']:.1f}x real time; "
             f"the instrumentation costs {cost}, mostly counted in the rest. "
-            "\"The rest\" is the loop body's own Python in `sim.py`: `plant.q`/`plant.qd`, `J @ qd`, copies into the "
+            "\"The rest\" is the loop body's own Python in `sim.py`: `J @ qd`, copies into the "
             "result arrays, the constraint-force mapping (`task_force`), the gripper and feeder logic.\n\n"
         )
         top = pr.get("cprofile_top") or []

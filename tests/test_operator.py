@@ -608,6 +608,31 @@ def test_modification_while_still_teaching_is_simply_guided() -> None:
     assert op.cycle >= 1
 
 
+def test_the_person_insists_on_a_modification_only_the_first_time_they_execute_it() -> None:
+    """Yielding is off (the person insists) in the first modified execution of the
+    segment only: in later cycles the robot has re-learned the modified path, and a person
+    who kept insisting would fight the fixture around it for ever (measured: teaching the
+    modified path from the first cycle on then never reached autonomy in 100 s; with this
+    rule in 7-8 demonstrations)."""
+    task = pick_and_place()
+    new_via = (np.array([0.5, 0.0, 0.6]), QUP)
+    op = Operator(task, OperatorParams(**QUIET), seed=0, modification=Modification(0, 1, new_via))
+    robot = PointMass(A, QA)
+    seen: dict[tuple[int, int], set[bool]] = {}
+    dt = 1e-3
+    for k in range(int(40.0 / dt)):
+        w, _ = op.step(k * dt, robot.p, robot.q, robot.v)
+        robot.advance(w, dt)
+        seen.setdefault((op.cycle, op.segment), set()).add(op._insist)
+        if op.cycle >= 3:
+            break
+    assert (2, 0) in seen, sorted(seen)
+    assert True in seen[(1, 0)]
+    for key, values in seen.items():
+        if key != (1, 0):
+            assert values == {False}, (key, values)
+
+
 def test_step_writes_into_out_and_validates_its_inputs() -> None:
     op = Operator(pick_and_place(), seed=0)
     out = np.full(6, np.nan)

@@ -101,8 +101,9 @@ Behaviour
   out over ``push_rise_s`` while the impedance takes over on a new intended trajectory
   from the robot's current pose and velocity through the new via point and the rest of
   the segment (duration: the planned one times the remaining share of the path length);
-  the person does not yield while executing the modified segment (they insist on the new
-  path: yielding to the fixture would undo the modification); the person cues at its
+  the person does not yield while executing the modified segment the first time (they
+  insist on the new path: yielding to the fixture would undo the modification; in later
+  cycles the robot has re-learned it, and they yield as usual); the person cues at its
   end and guides the following segments until the robot is
   autonomous again, then lets go again. If the robot is still autonomous after
   ``push_timeout_s`` of pushing, the person gives up and lets go. A robot that, later,
@@ -636,6 +637,9 @@ class Operator:
         self._Ty = P.yield_time_s
         self._gy = P.yield_gain
         self._insist = False
+        # The cycle in which the person first executes the modified segment (they insist
+        # then, and only then: afterwards the robot has re-learned the modified path).
+        self._insist_cycle: Optional[int] = None
         self._vref2 = P.yield_speed_ref_m_per_s**2
         self._wref2 = P.yield_rate_ref_rad_per_s**2
         pf = P.pace_force_N
@@ -822,8 +826,11 @@ class Operator:
         quat[0] = q
         self._set_path(MinJerkPath(t_start + plan.fractions * plan.duration_s, pos, quat, stop_at_via=plan.stop_at_via))
         self._t_next = self.path.t1 + plan.dwell_s  # type: ignore[union-attr]
-        # A person imposing a modification insists on the new path: no yielding.
-        self._insist = bool(plan.modified)
+        # A person imposing a modification insists on the new path (no yielding) the first
+        # time they execute it; in later cycles the robot has re-learned it.
+        if plan.modified and self._insist_cycle is None:
+            self._insist_cycle = self._cycle
+        self._insist = bool(plan.modified) and self._insist_cycle == self._cycle
         if plan.modified:
             self._mod_pending = False
 
@@ -831,6 +838,7 @@ class Operator:
         """After the push: from the robot's pose and velocity through the new via point
         and the rest of the modified segment (without yielding: the person insists)."""
         self._insist = True
+        self._insist_cycle = self._cycle
         plan = self.plan(self._cycle, self._segment)
         ins = plan.insert_at
         assert ins is not None
