@@ -314,10 +314,13 @@ class NumpyGuidedController:
         if P.sync_form == "time_offset":
             # The default form: 1 + (r_x x~ . M v_d + g_v v~ . M v_d) / (v_d . M v_d +
             # M_p v_ref^2), r_x the rate with fixtures or the one without.
+            # With fixtures the person's force counts as a position lead c_f F_P.
             r_x = P.sync_offset_rate if P.fixtures_enabled else P.sync_offset_rate_free
+            c_f = P.sync_force_compliance if P.fixtures_enabled else 0.0
+            x_lead = x_err + np.concatenate((c_f * f_h[:3], np.zeros(3)))
             mv = self.m_sync * v_d
             reg = max(self.m_sync[0], self.m_sync[1], self.m_sync[2], 1e-12) * 0.01**2
-            xi = 1.0 + (P.sync_speed_gain * float(v_err0 @ mv) + r_x * float(x_err @ mv)) / (
+            xi = 1.0 + (P.sync_speed_gain * float(v_err0 @ mv) + r_x * float(x_lead @ mv)) / (
                 float(v_d @ mv) + reg
             )
             r_x = 0.0

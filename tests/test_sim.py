@@ -167,13 +167,14 @@ def test_practised_operator_reaches_autonomy_with_fixtures() -> None:
     assert m["peak_feedforward_Nm"] < 2.0
 
 
-def test_nominal_operator_reaches_autonomy_with_fixtures() -> None:
+def test_nominal_operator_reaches_autonomy_with_fixtures_in_4_demonstrations() -> None:
     """Regime: the nominal operator (5 % timing variation), fixtures on. Measured over 10
-    seeds in the sweep (README, Results); asserted on one fixed seed. With the time-offset
-    rate of the synchronisation at 0 (sync_offset_rate = 0, in the default form or in
-    the paper's) this seed does not reach autonomy in 70 s; this test fails with it off."""
-    m, _ = scenarios.run_pick_and_place(fixtures=True, seed=6, duration_s=70.0)
-    assert m["demonstrations_to_autonomy"] is not None and m["demonstrations_to_autonomy"] <= 7, m["demonstrations_to_autonomy"]
+    seeds in the sweep (README, Results: 4 [4, 5]); asserted on one fixed seed, the
+    issue's 3-4 demonstrations. With the person's force counted as a lead in the
+    synchronisation off (sync_force_compliance = 0) this seed takes 6; with the time-offset
+    rate at 0 it does not reach autonomy in 60 s. This test fails with either off."""
+    m, _ = scenarios.run_pick_and_place(fixtures=True, seed=2, duration_s=60.0)
+    assert m["demonstrations_to_autonomy"] is not None and m["demonstrations_to_autonomy"] <= 4, m["demonstrations_to_autonomy"]
     assert m["energy_balance_max_J"] <= 0.01
     assert m["peak_feedforward_N"] < 20.0
     assert m["peak_feedforward_Nm"] < 2.0
@@ -183,9 +184,8 @@ def test_without_fixtures_more_demonstrations_and_larger_error() -> None:
     """Fig. 7 against Fig. 5, the nominal operator, seed 6. Regime, stated (README,
     Results, 10 seeds of each operator): without fixtures the robot never takes over in
     fewer demonstrations than with them and the RMS tracking error is larger on every
-    seed (1.4-3.5x); more demonstrations on 2 of 10 practised and 2 of 10 nominal seeds,
-    no autonomy within 90 s on 4 nominal ones; the effort to autonomy is about the same
-    (48 against 48 N s practised, 62 against 61 nominal). Seed 6: 6 against 5."""
+    seed (1.5-4x); more demonstrations on 4 of 10 practised seeds and on all 6 nominal
+    seeds that reach autonomy within 90 s (the other 4 do not). Seed 6: 6 against 5."""
     with_f, _ = scenarios.run_pick_and_place(fixtures=True, seed=6, duration_s=60.0)
     without, _ = scenarios.run_pick_and_place(fixtures=False, seed=6, duration_s=60.0)
     assert with_f["demonstrations_to_autonomy"] is not None
@@ -218,8 +218,8 @@ def test_modification_is_penetrated_relearned(modification_runs: list[dict]) -> 
                    "resumes at the 0.5/s phase-acceleration bound and is still behind when the person cues the segment's end")
 def test_modification_fixture_reentered_and_relearned_within_5_mm(modification_runs: list[dict]) -> None:
     """Fig. 6's re-entry and the issue's 5 mm: not met on every seed (measured: re-entry
-    on neither of seeds 0 and 2, on 1 of seeds 0-4; the re-fitted DMP within 4.2 and
-    5.0 mm)."""
+    on neither of seeds 0 and 2, on 1 of seeds 0-4; the re-fitted DMP within 3.3 and
+    6.0 mm)."""
     for m in modification_runs:
         assert m["fixture_reentered"]
         assert m["relearned_path_max_deviation_m"] <= 0.005
@@ -229,8 +229,8 @@ def test_modification_fixture_reentered_and_relearned_within_5_mm(modification_r
                    "converge again; the re-fitted reference turns the wrist faster than the person")
 def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs: list[dict]) -> None:
     """The issue's bounds hold in every run, also around a modification: not met
-    (measured, seeds 0 and 2, 125 s: energy residual 0.030 and 0.046 J, peak feedforward
-    torque 5.9 and 9.3 N m, in the cycles after the modification)."""
+    (measured, seeds 0 and 2, 125 s: energy residual 0.048 and 0.036 J, peak feedforward
+    torque 3.5 and 2.1 N m, in the cycles after the modification)."""
     for m in modification_runs:
         assert m["energy_balance_max_J"] <= 0.01
         assert m["peak_feedforward_N"] < 20.0

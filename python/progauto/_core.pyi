@@ -59,6 +59,7 @@ class Params:
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
+        sync_force_compliance: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -112,6 +113,7 @@ class Params:
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
+        sync_force_compliance: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -188,6 +190,8 @@ class Params:
     def sync_offset_rate(self) -> float: ...
     @property
     def sync_offset_rate_free(self) -> float: ...
+    @property
+    def sync_force_compliance(self) -> float: ...
     @property
     def sync_form(self) -> Literal["time_offset", "paper"]: ...
     @property

@@ -212,7 +212,7 @@ def build_parser() -> argparse.ArgumentParser:
     _common(pp, duration=70.0)
     pp.add_argument("--no-fixtures", action="store_true", help="switch the virtual fixtures off (Fig. 7)")
     mo = rs.add_parser("modification", help="Fig. 6: a push during autonomy modifies a segment")
-    _common(mo, duration=130.0)
+    _common(mo, duration=150.0)
     sy = rs.add_parser("sync-comparison", help="Fig. 8: position+orientation vs position-only synchronisation")
     _common(sy, duration=70.0)
     sw = sub.add_parser("sweep", help="seeds x hand stiffness x yield time (writes results.json and a table)")

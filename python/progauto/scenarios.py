@@ -176,7 +176,7 @@ def run_pick_and_place(
 def run_modification(
     *,
     seed: int = 0,
-    duration_s: float = 130.0,
+    duration_s: float = 150.0,
     operator: Optional[OperatorParams] = None,
     robot: str | Path | RobotSpec | None = None,
     params: Optional[Params] = None,
@@ -192,7 +192,8 @@ def run_modification(
     The push is the subject here, so autonomy must come first: by default the person is
     a practised one who repeats their timing (``timing_std = 0``; every other operator
     parameter nominal). The nominal person (5 % timing variation) reaches autonomy too,
-    later (README, Results); the practised one makes the push come at a known cycle."""
+    later (README, Results); the practised one makes the push come at a known cycle.
+    The default 150 s cover the modified cycle and two to four after it (seeds 0-4)."""
     spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     task = pick_and_place_task(spec)
     seg = task.segments[0]

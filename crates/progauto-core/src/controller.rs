@@ -895,7 +895,21 @@ impl Controller {
                 } else {
                     p.sync_offset_rate_free
                 };
-                sync::xi_time_offset(&x_err, &v_err, &reference.v, p, &self.m_sync, rate)
+                let c_f = if p.fixtures_enabled {
+                    p.sync_force_compliance
+                } else {
+                    0.0
+                };
+                sync::xi_time_offset(
+                    &x_err,
+                    &v_err,
+                    &reference.v,
+                    &m.f_h,
+                    p,
+                    &self.m_sync,
+                    rate,
+                    c_f,
+                )
             }
             SyncForm::Paper => {
                 // The in-band offset term's weight: 1 with fixtures, kappa without.

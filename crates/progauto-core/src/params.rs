@@ -27,9 +27,10 @@ pub enum SyncForm {
     /// (8) with its gain normalised by `v_d^T M v_d`: a proportional-derivative law on
     /// the time by which the robot is ahead of the reference along it,
     /// `xi = 1 + (r_x x~^T M v_d + g_v v~^T M v_d) / (v_d^T M v_d + M_p v_ref^2)`, with
-    /// `r_x` = `sync_offset_rate` (fixtures on) or `sync_offset_rate_free` (off) and
-    /// `g_v` = `sync_speed_gain`. No deadband and no `n_y`. Default (a departure from the
-    /// paper, measured in `sync::xi_time_offset`).
+    /// `r_x` = `sync_offset_rate` (fixtures on) or `sync_offset_rate_free` (off),
+    /// `g_v` = `sync_speed_gain`, and with fixtures `x~` plus `c_f F_P` (the person's
+    /// force as a lead, `sync_force_compliance`). No deadband and no `n_y`. Default (a
+    /// departure from the paper, measured in `sync::xi_time_offset`).
     TimeOffset,
     /// (8) as printed (`n_y`, the deadband of Sec. 3), plus the relative-speed and the
     /// in-band time-offset terms of `sync::xi_with_speed`; `sync_speed_gain = 0` and
@@ -90,6 +91,12 @@ pub struct Params {
     /// measured (`sync::xi_time_offset`): without the fixture's pull the error the law
     /// sees is larger, and 10/s saturates the phase-acceleration bound.
     pub sync_offset_rate_free: f64,
+    /// Compliance `c_f` (m/N) by which the person's force counts as a position lead in
+    /// [`SyncForm::TimeOffset`], with fixtures only: the fixture holds the robot near the
+    /// reference, so a person who leads along the path shows it as force rather than as
+    /// position error. 1 N along `v_d` counts as 2 mm ahead. Default 0.002 m/N, measured
+    /// (`sync::xi_time_offset`); 0 turns it off.
+    pub sync_force_compliance: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
@@ -208,6 +215,7 @@ impl Default for Params {
             sync_speed_gain: 1.0,
             sync_offset_rate: 10.0,
             sync_offset_rate_free: 5.0,
+            sync_force_compliance: 0.002,
             max_speedup: 2.0,
             max_phase_accel: 0.5,
             r_bar: 0.02,
@@ -350,6 +358,13 @@ impl Params {
             0.0,
             1000.0,
             "in [0, 1000] (1/s)",
+        )?;
+        within(
+            "sync_force_compliance",
+            self.sync_force_compliance,
+            0.0,
+            1.0,
+            "in [0, 1] (m/N)",
         )?;
         positive("max_phase_accel", self.max_phase_accel)?;
         positive("r_bar", self.r_bar)?;

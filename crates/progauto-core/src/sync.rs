@@ -285,25 +285,52 @@ pub const SPEED_REF_M_PER_S: f64 = 0.01;
 /// | `TimeOffset`, 20 / 20 | 7 [5, 10] on 7 / 8 [5, 9] on 6 | none of 10 / 1 of 10 | 0.064 J |
 ///
 /// With fixtures the error stays inside the band, where both forms act alike (the
-/// results are identical). `max_phase_accel` 1 or 2/s instead of 0.5/s reached
+/// results are identical; the rows above ran without the force lead below).
+///
+/// **The person's force as a lead** (`force_compliance` = `c_f`, the controller passes
+/// `sync_force_compliance` with fixtures and 0 without). The fixture holds the robot near
+/// the reference, so a person who wants to go faster or slower than the reference shows
+/// it as force along the path, which the pose error barely sees: the nominal person's
+/// 5 % timing variation kept about 1 N on the hand, and the cubic force term of (26) held
+/// kappa back. `x~` is replaced by `x~ + [c_f F_P; 0]` (1 N along `v_d` at
+/// `c_f` = 2 mm/N counts as 2 mm ahead). Measured with fixtures, same 10 seeds, practised
+/// / nominal operator: `c_f` = 0: 4 [4, 5] / 5 [4, 7]; 0.002 (default): 4 [4, 5] /
+/// 4 [4, 5], energy residual at most 0.0014 J, feedforward at most 3.4 N / 0.72 N m,
+/// effort to autonomy 44 / 48 N s (from 48 / 61); 0.003: 4 [4, 5] / 4 [4, 5]; 0.005:
+/// one nominal seed took 8. Adding the torque as an orientation lead (0.1 rad/(N m))
+/// changed nothing in pick-and-place and is left out. Without fixtures the robot is
+/// compliant and the lead shows as pose error; the force term there (0.003 m/N) reached
+/// autonomy on more nominal seeds (9 of 10) but broke the energy and feedforward bounds
+/// on some (0.012 J, 2.8 N m), so it is off without fixtures. Fig. 8's comparison
+/// (20 % timing variation) is worse with it: position + orientation gives the lower
+/// orientation error on 3 of 5 seeds instead of 4 (README). `max_phase_accel` 1 or 2/s instead of 0.5/s reached
 /// autonomy without fixtures on as many seeds (9 and 8 of 10 practised, 10 / 10) but
 /// with energy residuals of 0.012-0.033 J and feedforward torques of 2-6.5 N m.
 #[must_use]
+#[allow(clippy::too_many_arguments)]
 pub fn xi_time_offset(
     x_err: &Vector6<f64>,
     v_err: &Vector6<f64>,
     v_d: &Vector6<f64>,
+    f_h: &Vector6<f64>,
     p: &Params,
     m: &[f64; 6],
     rate: f64,
+    force_compliance: f64,
 ) -> f64 {
     let mut num_v = 0.0;
     let mut num_x = 0.0;
     let mut den = 0.0;
     for k in 0..6 {
         let mv = m[k] * v_d[k];
+        // The person's force counts as a position lead c_f F_P (position rows only).
+        let lead = if k < 3 {
+            force_compliance * f_h[k]
+        } else {
+            0.0
+        };
         num_v += v_err[k] * mv;
-        num_x += x_err[k] * mv;
+        num_x += (x_err[k] + lead) * mv;
         den += v_d[k] * mv;
     }
     let reg = m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
@@ -430,7 +457,7 @@ mod tests {
         for speed in [0.05, 0.2, 0.5] {
             let v_d = Vector6::new(0.0, speed, 0.0, 0.0, 0.0, 0.0);
             let ahead = Vector6::new(0.0, 0.02 * speed, 0.0, 0.0, 0.0, 0.0);
-            let x = xi_time_offset(&ahead, &zero, &v_d, &p, &m, 10.0);
+            let x = xi_time_offset(&ahead, &zero, &v_d, &zero, &p, &m, 10.0, 0.0);
             let expect = 1.0 + 10.0 * 0.02 * (m[1] * speed * speed) / (m[1] * speed * speed + reg);
             assert!((x - expect).abs() < 1e-12, "{x} vs {expect}");
             assert!((x - 1.2).abs() < 0.01 * 1.2, "{x}");
@@ -440,23 +467,57 @@ mod tests {
         let v_d = Vector6::new(0.3, 0.0, 0.0, 0.0, 0.0, 0.0);
         let far = Vector6::new(0.05, 0.0, 0.0, 0.0, 0.0, 0.0);
         let lead_s = 0.05 / 0.3;
-        let x = xi_time_offset(&far, &zero, &v_d, &p, &m, 5.0);
+        let x = xi_time_offset(&far, &zero, &v_d, &zero, &p, &m, 5.0, 0.0);
         assert!((x - (1.0 + 5.0 * lead_s)).abs() < 1e-3, "{x}");
         assert!(xi(&far, &v_d, &p, &m) > 1000.0);
         // Behind: slower; across the path, or no reference motion: nominal; rate 0: 1.
-        assert!(xi_time_offset(&-far, &zero, &v_d, &p, &m, 5.0) < 1.0);
+        assert!(xi_time_offset(&-far, &zero, &v_d, &zero, &p, &m, 5.0, 0.0) < 1.0);
         let across = Vector6::new(0.0, 0.05, 0.02, 0.0, 0.0, 0.0);
-        assert!((xi_time_offset(&across, &zero, &v_d, &p, &m, 5.0) - 1.0).abs() < 1e-15);
-        assert!((xi_time_offset(&far, &zero, &zero, &p, &m, 5.0) - 1.0).abs() < 1e-15);
-        assert_eq!(xi_time_offset(&far, &zero, &v_d, &p, &m, 0.0), 1.0);
+        assert!(
+            (xi_time_offset(&across, &zero, &v_d, &zero, &p, &m, 5.0, 0.0) - 1.0).abs() < 1e-15
+        );
+        assert!((xi_time_offset(&far, &zero, &zero, &zero, &p, &m, 5.0, 0.0) - 1.0).abs() < 1e-15);
+        assert_eq!(
+            xi_time_offset(&far, &zero, &v_d, &zero, &p, &m, 0.0, 0.0),
+            1.0
+        );
         // The speed term: moving 10 % faster than the reference along it.
         p.sync_speed_gain = 1.0;
         let faster = Vector6::new(0.03, 0.0, 0.0, 0.0, 0.0, 0.0);
-        let x = xi_time_offset(&zero, &faster, &v_d, &p, &m, 5.0);
+        let x = xi_time_offset(&zero, &faster, &v_d, &zero, &p, &m, 5.0, 0.0);
         assert!((x - 1.1).abs() < 1e-3, "{x}");
         // Orientation counts through M: a rotation ahead of a rotating reference.
         let w_d = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.5);
         let rot_ahead = Vector6::new(0.0, 0.0, 0.0, 0.0, 0.0, 0.01);
-        assert!(xi_time_offset(&rot_ahead, &zero, &w_d, &p, &m, 5.0) > 1.0);
+        assert!(xi_time_offset(&rot_ahead, &zero, &w_d, &zero, &p, &m, 5.0, 0.0) > 1.0);
+    }
+
+    #[test]
+    fn the_persons_force_along_the_path_counts_as_a_lead() {
+        let mut p = Params::default();
+        p.sync_speed_gain = 0.0;
+        let m = p.sync_m();
+        let zero = Vector6::zeros();
+        let v_d = Vector6::new(0.3, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let c_f = 0.002;
+        // 1 N forward at 2 mm/N is exactly a 2 mm lead.
+        let push = Vector6::new(1.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let lead = Vector6::new(0.002, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let by_force = xi_time_offset(&zero, &zero, &v_d, &push, &p, &m, 10.0, c_f);
+        let by_pose = xi_time_offset(&lead, &zero, &v_d, &zero, &p, &m, 10.0, 0.0);
+        assert!(
+            (by_force - by_pose).abs() < 1e-12 && by_force > 1.0,
+            "{by_force} {by_pose}"
+        );
+        // Pulling back slows down; across the path, a torque, or compliance 0: nothing.
+        assert!(xi_time_offset(&zero, &zero, &v_d, &-push, &p, &m, 10.0, c_f) < 1.0);
+        let across = Vector6::new(0.0, 3.0, -2.0, 0.5, 0.5, 0.5);
+        assert!(
+            (xi_time_offset(&zero, &zero, &v_d, &across, &p, &m, 10.0, c_f) - 1.0).abs() < 1e-15
+        );
+        assert_eq!(
+            xi_time_offset(&zero, &zero, &v_d, &push, &p, &m, 10.0, 0.0),
+            1.0
+        );
     }
 }
