@@ -710,7 +710,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("--runs", type=int, default=3, help="real-time-factor runs (default 3)")
+    ap.add_argument("--runs", type=int, default=5, help="real-time-factor runs (default 5: the median is robust to one disturbed run on a shared VM)")
     ap.add_argument("--duration", type=float, default=30.0, help="s per run (default 30)")
     ap.add_argument(
         "--practised-duration",

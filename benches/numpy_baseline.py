@@ -311,34 +311,31 @@ class NumpyGuidedController:
         # acceleration) and the time-offset term, and the phase rate.
         w_p0 = quat_rotate(q_e, v_d[3:])
         v_err0 = v - np.concatenate((v_d[:3], w_p0))
+        mv = self.m_sync * v_d
+        reg = max(self.m_sync[0], self.m_sync[1], self.m_sync[2], 1e-12) * 0.01**2
         if P.sync_form == "time_offset":
             # The default form: 1 + (r_x x~ . M v_d + g_v v~ . M v_d) / (v_d . M v_d +
-            # M_p v_ref^2), r_x the rate with fixtures or the one without.
-            # With fixtures the person's force counts as a position lead c_f F_P.
+            # M_p v_ref^2), r_x the rate with fixtures or the one without; with fixtures
+            # the person's force counts as a position lead c_f F_P.
             r_x = P.sync_offset_rate if P.fixtures_enabled else P.sync_offset_rate_free
             c_f = P.sync_force_compliance if P.fixtures_enabled else 0.0
             x_lead = x_err + np.concatenate((c_f * f_h[:3], np.zeros(3)))
-            mv = self.m_sync * v_d
-            reg = max(self.m_sync[0], self.m_sync[1], self.m_sync[2], 1e-12) * 0.01**2
             xi = 1.0 + (P.sync_speed_gain * float(v_err0 @ mv) + r_x * float(x_lead @ mv)) / (
                 float(v_d @ mv) + reg
             )
-            r_x = 0.0
         else:
-            xi = self.xi(x_err, v_d)
-            # ... plus the time-offset term w r_x (x~_in . M v_d) / (same), x~_in the part
+            # (8), plus the time-offset term w r_x (x~_in . M v_d) / (same), x~_in the part
             # of the error inside the deadband, w = 1 with fixtures, kappa without.
+            xi = self.xi(x_err, v_d)
             r_x = P.sync_offset_rate * (1.0 if P.fixtures_enabled else self.kappa)
-        if P.sync_form == "paper" and (P.sync_speed_gain != 0.0 or r_x != 0.0):
-            mv = self.m_sync * v_d
-            reg = max(self.m_sync[0], self.m_sync[1], self.m_sync[2], 1e-12) * 0.01**2
-            x_in = np.concatenate(
-                (
-                    x_err[:3] - deadband(x_err[:3], P.deadband_position_m),
-                    x_err[3:] - deadband(x_err[3:], math.sin(P.deadband_orientation_rad / 2.0)),
+            if P.sync_speed_gain != 0.0 or r_x != 0.0:
+                x_in = np.concatenate(
+                    (
+                        x_err[:3] - deadband(x_err[:3], P.deadband_position_m),
+                        x_err[3:] - deadband(x_err[3:], math.sin(P.deadband_orientation_rad / 2.0)),
+                    )
                 )
-            )
-            xi += (P.sync_speed_gain * float(v_err0 @ mv) + r_x * float(x_in @ mv)) / (float(v_d @ mv) + reg)
+                xi += (P.sync_speed_gain * float(v_err0 @ mv) + r_x * float(x_in @ mv)) / (float(v_d @ mv) + reg)
         s_dot = self.update_clock(xi, dt)
 
         # 5. Reference acceleration, v'_d and its derivative (omega'_d = Q_e omega_d Q_e^-1).

@@ -388,6 +388,11 @@ def test_params_replace() -> None:
         ({"sync_weights": [float("nan")] * 6}, "sync_weights"),
         ({"sync_weights": [-1.0] * 6}, "sync_weights"),
         ({"sync_law": "fast"}, "sync_law"),
+        ({"sync_form": "x"}, "sync_form"),
+        ({"sync_offset_rate_free": float("nan")}, "sync_offset_rate_free"),
+        ({"sync_offset_rate_free": -1.0}, "sync_offset_rate_free"),
+        ({"sync_force_compliance": -1.0}, "sync_force_compliance"),
+        ({"sync_force_compliance": 2.0}, "sync_force_compliance"),
         ({"fixtures_enabled": 1}, "fixtures_enabled"),
         ({"kappa_0": 1.5}, "kappa_0"),
         ({"theta_bar": math.pi}, "theta_bar"),
@@ -968,6 +973,22 @@ def test_step_robot_matches_step_with_the_task_space_quantities() -> None:
     np.testing.assert_allclose(
         ts.j_bar.T @ tau, r.f_tau + ts.coupling, atol=1e-9 * max(1, np.abs(r.f_tau).max())
     )
+    # task_force maps a joint torque with the same J_bar, returned or written into `out`.
+    probe = rng.normal(size=n)
+    f = x.task_force(probe)
+    np.testing.assert_allclose(f, ts.j_bar.T @ probe, rtol=1e-12, atol=1e-12)
+    out = np.full(6, np.nan)
+    assert x.task_force(probe, out) is None
+    np.testing.assert_array_equal(out, f)
+    with pytest.raises(ShapeError, match="out"):
+        x.task_force(probe, np.zeros(5))
+    with pytest.raises(ShapeError, match="tau"):
+        x.task_force(np.zeros(3))
+
+
+def test_task_force_needs_a_step_robot_call_first() -> None:
+    with pytest.raises(StateError, match="step_robot"):
+        Controller().task_force(np.zeros(7))
 
 
 def test_quaternion_error_and_storage_rate() -> None:

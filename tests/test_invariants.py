@@ -35,6 +35,10 @@ def param_sets(draw: st.DrawFn) -> pa.Params:
         "d0_rotation": draw(st.floats(0.01, 5.0)),
         "fixtures_enabled": draw(st.booleans()),
         "sync_law": draw(st.sampled_from(["phase_rate", "printed"])),
+        "sync_form": draw(st.sampled_from(["time_offset", "paper"])),
+        "sync_offset_rate": draw(st.floats(0.0, 50.0)),
+        "sync_offset_rate_free": draw(st.floats(0.0, 50.0)),
+        "sync_force_compliance": draw(st.floats(0.0, 0.05)),
         "damping_update_period": draw(st.integers(1, 20)),
         "recording_capacity": 4000,
     }

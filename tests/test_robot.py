@@ -148,6 +148,7 @@ def test_compute_reuses_its_arrays_and_symmetrises_m(model_pair):
     for a, b in zip(kept, before, strict=True):
         assert not np.array_equal(a, b)
     assert not np.array_equal(second.J, j_before)
+    assert second.J is not first.J and second.Jdot is not first.Jdot
     np.testing.assert_array_equal(second.M, second.M.T)
     assert np.all(np.linalg.eigvalsh(second.M) > 0)
 

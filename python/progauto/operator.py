@@ -71,9 +71,10 @@ Behaviour
   mm), and the stiffness law (26) held kappa near 0.1: a person who never adapts their
   pace could never hand the lead over, whereas in the paper the person follows the robot's
   pace as kappa rises (with ``timing_std = 0`` the simulation reached autonomy). That was
-  with the paper's synchronisation (8); the controller's time-offset term
-  (``Params.sync_offset_rate``) now removes such in-band offsets, and the nominal person
-  hands over without adapting their pace (README, Results). The adaptation is slow (1 s against the 0.2 s yield) so that over short time scales the
+  with the paper's synchronisation (8); the controller's default synchronisation (a
+  time-offset law, ``Params.sync_form = "time_offset"``, which also counts the person's
+  force as a lead with fixtures) now removes such offsets, and the nominal person hands
+  over without adapting their pace (README, Results). The adaptation is slow (1 s against the 0.2 s yield) so that over short time scales the
   person still keeps their own timing and synchronisation is exercised. With
   ``pace_force_N=None`` (the default; see its documentation for why) or ``math.inf``,
   ``r`` stays exactly 1 and the operator is exactly the previous model (bit-identical

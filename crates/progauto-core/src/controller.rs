@@ -904,7 +904,7 @@ impl Controller {
                     &x_err,
                     &v_err,
                     &reference.v,
-                    &m.f_h,
+                    f_h,
                     p,
                     &self.m_sync,
                     rate,

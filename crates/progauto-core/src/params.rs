@@ -75,10 +75,13 @@ pub struct Params {
     pub sync_weights: Option<[f64; 6]>,
     /// Integration of (7): see [`SyncLaw`].
     pub sync_law: SyncLaw,
-    /// Form of `xi` in (8): see [`SyncForm`].
+    /// Form of `xi` in (8): see [`SyncForm`]. Parameter files written before this field
+    /// existed load with the default (`time_offset`); give `sync_form = "paper"` to
+    /// reproduce runs made with them.
     pub sync_form: SyncForm,
-    /// Gain `g_v` of the relative-speed term added to (8) (see `sync::xi_with_speed`),
-    /// dimensionless; 0 gives the paper's (8) exactly. Default 1.
+    /// Gain `g_v` of the relative-speed term of `xi` (see `sync::xi_time_offset` and
+    /// `sync::xi_with_speed`), dimensionless. Default 1. With [`SyncForm::Paper`] and
+    /// `sync_offset_rate = 0`, 0 gives the paper's (8) exactly.
     pub sync_speed_gain: f64,
     /// Rate `r_x` (1/s) of the time-offset term, with fixtures: the time by which the
     /// robot is ahead of the reference along it (`x~^T M v_d / v_d^T M v_d`) is removed

@@ -154,9 +154,10 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
     1.0 + p.n_y * dot
 }
 
-/// `xi` of (8) plus two terms on the motion relative to the DMP (departures from the
-/// paper, on by default; `sync_speed_gain = 0` and `sync_offset_rate = 0` give (8)
-/// exactly):
+/// `xi` of [`SyncForm::Paper`](crate::params::SyncForm::Paper): (8) plus two terms on
+/// the motion relative to the DMP (departures from the paper; `sync_speed_gain = 0` and
+/// `sync_offset_rate = 0` give (8) exactly). The default form is [`xi_time_offset`]; the
+/// studies below ran in this form, when it was the default:
 ///
 /// ```text
 /// xi = 1 + n_y x~_db^T M v_d
@@ -186,9 +187,9 @@ pub fn xi(x_err: &Vector6<f64>, v_d: &Vector6<f64>, p: &Params, m: &[f64; 6]) ->
 /// feedforward in the MN); gain 1 with 4/s still drifts (3-11 cm RMS); gain 1 with
 /// `max_phase_accel` 0.5/s was stable without fixtures on those two seeds and reached
 /// autonomy in 5-6 demonstrations, 4 with fixtures (0.5/s alone, without this term, still
-/// diverges). The price of 0.5/s: a pause from nominal speed takes 2 s. Over 10 seeds
-/// and with today's defaults the loop without fixtures still drifts on some (README,
-/// Results: 6 of 10 practised seeds reach autonomy).
+/// diverges). The price of 0.5/s: a pause from nominal speed takes 2 s. Over 10 seeds,
+/// in this form, the loop without fixtures still drifted on some (6 of 10 practised
+/// seeds reached autonomy; with [`xi_time_offset`] all 10 do, README, Results).
 ///
 /// **Time offset** (`r_x`, `sync_offset_rate`). Inside the deadband (8) does nothing, so
 /// a person whose timing differs from the last demonstration by a few percent keeps a

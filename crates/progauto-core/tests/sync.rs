@@ -188,3 +188,40 @@ fn paused_dmp_stays_paused_across_the_path_and_resumes_along_it() {
         phases[5999]
     );
 }
+
+/// The force lead of the default synchronisation uses the tared wrench, as (26) does: a
+/// payload's weight that the tare removes is not a person leading. A 1 kg load read by
+/// the sensor and tared gives the same phase as no load; untared, the DMP runs faster
+/// while the reference moves down (the weight pulls along it), which is the lead.
+#[test]
+fn the_force_lead_uses_the_tared_wrench() {
+    let weight = Vector6::new(0.0, 0.0, -9.81, 0.0, 0.0, 0.0);
+    let run = |tare: bool, load: bool| -> Vec<f64> {
+        let (mut c, seg) = guided_controller(Params::default());
+        if tare {
+            c.set_payload_tare(&weight).unwrap();
+        }
+        let f = if load { weight } else { Vector6::zeros() };
+        let mut taus = Vec::new();
+        for k in 0..1500 {
+            let s = k as f64 * 1e-3;
+            let mut body = Body::new(seg.pose(s).0, seg.pose(s).1);
+            body.v = seg.twist(s);
+            let o = *c.step(1e-3, &body.measurement(f)).unwrap();
+            taus.push(o.tau);
+        }
+        taus
+    };
+    let none = run(false, false);
+    let tared = run(true, true);
+    let untared = run(false, true);
+    assert_eq!(none, tared, "a tared load must not change the phase");
+    let differs = none
+        .iter()
+        .zip(&untared)
+        .any(|(a, b)| (a - b).abs() > 1e-6 * a);
+    assert!(
+        differs,
+        "the untared load is a lead (the test must see the force term)"
+    );
+}
