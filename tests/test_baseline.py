@@ -45,7 +45,7 @@ _M6 = progauto.Params().m6
 def _params(**kw: object) -> progauto.Params:
     """The sessions were designed around the fast phase-acceleration bound (4/s): deep
     pauses and the speed-up bound within a few seconds. The agreement itself holds for any
-    parameters; the defaults (0.5/s, the relative-speed term) are exercised by `defaults` below."""
+    parameters; the defaults (1/s, the relative-speed term) are exercised by `defaults` below."""
     return progauto.Params(**{"max_phase_accel": 4.0, "sync_form": "paper", "sync_speed_gain": 0.0, "sync_offset_rate": 0.0, **kw})  # type: ignore[arg-type]
 _POSITION_ONLY = [float(_M6[0])] * 3 + [0.0] * 3
 
@@ -74,7 +74,7 @@ SESSIONS: dict[str, dict[str, Any]] = {
     ),
     # A 25 N push through the fixture (zeta up to ~19) that pauses the DMP.
     "push": dict(),
-    # The shipped defaults: phase acceleration 0.5/s and the relative-speed term in xi.
+    # The shipped defaults: phase acceleration 1/s and the relative-speed term in xi.
     "defaults": dict(params=progauto.Params()),
     # (8) as printed with its deadband, plus the relative-speed and in-band offset terms.
     "paper_form": dict(params=progauto.Params(sync_form="paper")),
@@ -118,7 +118,7 @@ def check_exercised(name: str, s: session.Session) -> None:
     tau = s.signal("tau").ravel()
     tau_s = s.dmp.tau_s
     if name.startswith("defaults"):
-        assert s.params.sync_speed_gain > 0.0 and s.params.max_phase_accel < 1.0
+        assert s.params.sync_speed_gain > 0.0 and s.params.max_phase_accel <= 1.0
         assert s.params.sync_form == "time_offset" and s.params.sync_offset_rate > 0.0
         # The person's force along the reference (the force lead's input) is not zero.
         along = np.einsum("ij,ij->i", s.signal("f_h")[:, :3], s.signal("v_d")[:, :3])

@@ -184,7 +184,7 @@ def test_without_fixtures_more_demonstrations_and_larger_error() -> None:
     """Fig. 7 against Fig. 5, the nominal operator, seed 6. Regime, stated (README,
     Results, 10 seeds of each operator): without fixtures the robot never takes over in
     fewer demonstrations than with them and the RMS tracking error is larger on every
-    seed (1.5-4x); more demonstrations on 4 of 10 practised seeds and on all 6 nominal
+    seed (1.5-4.2x); more demonstrations on 4 of 10 practised seeds and on all 6 nominal
     seeds that reach autonomy within 90 s (the other 4 do not). Seed 6: 6 against 5."""
     with_f, _ = scenarios.run_pick_and_place(fixtures=True, seed=6, duration_s=60.0)
     without, _ = scenarios.run_pick_and_place(fixtures=False, seed=6, duration_s=60.0)
@@ -203,25 +203,26 @@ def modification_runs() -> list[dict]:
     return [scenarios.run_modification(seed=s, duration_s=125.0)[0] for s in (0, 2)]
 
 
-def test_modification_is_penetrated_relearned(modification_runs: list[dict]) -> None:
+def test_modification_is_penetrated_reentered_relearned(modification_runs: list[dict]) -> None:
     """Fig. 6, seeds 0 and 2: after autonomy a 10 N push; kappa below 0.5 within 0.5 s of
-    the push's start, the fixture penetrated, the segment re-fitted from the modified
-    execution."""
+    the push's start, the fixture penetrated and re-entered before the segment's end, the
+    segment re-fitted from the modified execution. Re-entry needs the DMP to catch up:
+    with the previous phase-acceleration bound (max_phase_accel = 0.5/s) it happened on
+    1 of 5 seeds and on neither of these two; this test fails with it."""
     for m in modification_runs:
         assert m["push_start_s"] is not None
         assert m["kappa_below_half_after_s"] is not None and m["kappa_below_half_after_s"] <= 0.5
         assert m["fixture_penetrated"]
+        assert m["fixture_reentered"]
         assert m["relearned"]  # the 5 mm bound is in the strict xfail below
 
 
-@pytest.mark.xfail(strict=True, reason="known limit (README): the DMP, paused while the robot is far off its path, "
-                   "resumes at the 0.5/s phase-acceleration bound and is still behind when the person cues the segment's end")
-def test_modification_fixture_reentered_and_relearned_within_5_mm(modification_runs: list[dict]) -> None:
-    """Fig. 6's re-entry and the issue's 5 mm: not met on every seed (measured: re-entry
-    on neither of seeds 0 and 2, on 1 of seeds 0-4; the re-fitted DMP within 3.3 and
-    6.0 mm)."""
+@pytest.mark.xfail(strict=True, reason="known limit (README): the re-fitted DMP is not within 5 mm of the "
+                   "modified execution on every seed (5.5 mm on seed 0)")
+def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> None:
+    """The issue's 5 mm: not met on every seed (measured, 125 s: 5.5 mm on seed 0,
+    2.8 mm on seed 2; over seeds 0-4 at 150 s 2.8-5.5 mm, within 5 mm on 3)."""
     for m in modification_runs:
-        assert m["fixture_reentered"]
         assert m["relearned_path_max_deviation_m"] <= 0.005
 
 
@@ -229,8 +230,8 @@ def test_modification_fixture_reentered_and_relearned_within_5_mm(modification_r
                    "converge again; the re-fitted reference turns the wrist faster than the person")
 def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs: list[dict]) -> None:
     """The issue's bounds hold in every run, also around a modification: not met
-    (measured, seeds 0 and 2, 125 s: energy residual 0.048 and 0.036 J, peak feedforward
-    torque 3.5 and 2.1 N m, in the cycles after the modification)."""
+    (measured, seeds 0 and 2, 125 s: energy residual 0.051 and 0.037 J, peak feedforward
+    torque 7.0 and 3.3 N m, in the cycles after the modification)."""
     for m in modification_runs:
         assert m["energy_balance_max_J"] <= 0.01
         assert m["peak_feedforward_N"] < 20.0

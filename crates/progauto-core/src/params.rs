@@ -76,8 +76,8 @@ pub struct Params {
     /// Integration of (7): see [`SyncLaw`].
     pub sync_law: SyncLaw,
     /// Form of `xi` in (8): see [`SyncForm`]. Parameter files written before this field
-    /// existed load with the default (`time_offset`); give `sync_form = "paper"` to
-    /// reproduce runs made with them.
+    /// existed load with the default (`time_offset`, and `max_phase_accel` 1/s); give
+    /// `sync_form = "paper"` and `max_phase_accel = 0.5` to reproduce runs made with them.
     pub sync_form: SyncForm,
     /// Gain `g_v` of the relative-speed term of `xi` (see `sync::xi_time_offset` and
     /// `sync::xi_with_speed`), dimensionless. Default 1. With [`SyncForm::Paper`] and
@@ -104,11 +104,11 @@ pub struct Params {
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
     /// `1/max_phase_accel` s, so the reference decelerates at most about
-    /// `max_phase_accel * |v_nominal|`. Default 0.5/s (0.15 m/s^2 at 0.3 m/s): with the
-    /// speed term of `sync_speed_gain` it damps the closed loop without fixtures
-    /// (measured; see `sync::xi_with_speed` and `sync::xi_time_offset`); 1-4/s follows a
-    /// person faster but, without fixtures, with larger energy residuals and feedforward
-    /// (the paper's (8) with 4/s diverges there).
+    /// `max_phase_accel * |v_nominal|`. Default 1/s (0.3 m/s^2 at 0.3 m/s), measured with
+    /// the default form (`sync::xi_time_offset`: fewer demonstrations than 0.5/s, and
+    /// re-entry after a modification on 5 of 5 seeds instead of 1; 2/s breaks the energy
+    /// bound). The paper's form needs 0.5/s (`sync::xi_with_speed`; with 4/s (8)
+    /// diverges without fixtures).
     pub max_phase_accel: f64,
 
     // ---- virtual fixture (12)-(23) ----
@@ -220,7 +220,7 @@ impl Default for Params {
             sync_offset_rate_free: 5.0,
             sync_force_compliance: 0.002,
             max_speedup: 2.0,
-            max_phase_accel: 0.5,
+            max_phase_accel: 1.0,
             r_bar: 0.02,
             theta_bar: 10f64.to_radians(),
             k_vf: 0.1,

@@ -304,9 +304,16 @@ pub const SPEED_REF_M_PER_S: f64 = 0.01;
 /// autonomy on more nominal seeds (9 of 10) but broke the energy and feedforward bounds
 /// on some (0.012 J, 2.8 N m), so it is off without fixtures. Fig. 8's comparison
 /// (20 % timing variation) is worse with it: position + orientation gives the lower
-/// orientation error on 3 of 5 seeds instead of 4 (README). `max_phase_accel` 1 or 2/s instead of 0.5/s reached
-/// autonomy without fixtures on as many seeds (9 and 8 of 10 practised, 10 / 10) but
-/// with energy residuals of 0.012-0.033 J and feedforward torques of 2-6.5 N m.
+/// orientation error on 3 of 5 seeds instead of 4 (README).
+///
+/// **The phase-acceleration bound** (`max_phase_accel`) with this form (10 seeds,
+/// practised / nominal): 0.5/s, the bound the paper's form needed: with fixtures
+/// 4 [4, 5] / 4 [4, 5], without 4 [4, 8] on 10 / 6 [5, 7] on 6, re-entry after a
+/// modification on 1 of 5 seeds. **1/s (default)**: with fixtures 4 [4, 5] / 4 [4, 5]
+/// (4 on 9 and 7 of 10 seeds), without 4 [4, 5] on 10 / 6 [5, 7] on 6, worst energy
+/// residual 0.0012 J, feedforward 5.3 N / 0.92 N m; re-entry on 5 of 5. 2/s: energy
+/// residuals up to 0.40 J with fixtures. (With 10/s as the rate without fixtures, 1-2/s
+/// gave 0.012-0.033 J there.)
 #[must_use]
 #[allow(clippy::too_many_arguments)]
 pub fn xi_time_offset(

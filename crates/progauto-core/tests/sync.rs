@@ -10,7 +10,7 @@ use progauto_core::skill::{Skill, SkillSegment, SKILL_FORMAT_VERSION};
 use progauto_core::{Controller, Mode, Params};
 
 /// The synchronisation law's own tracking, with the fast phase-acceleration bound of
-/// 4/s (the default, 0.5/s, trades responsiveness for the stability of the closed loop
+/// 4/s (the default, 1/s, trades responsiveness for the stability of the closed loop
 /// without fixtures: `pushed_backwards_at_the_default_bound_...` covers it).
 fn fast() -> Params {
     Params {
