@@ -226,8 +226,8 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
         assert m["relearned_path_max_deviation_m"] <= 0.005
 
 
-@pytest.mark.xfail(strict=True, reason="known limit (README): after a modification the teaching loop does not "
-                   "converge again; the re-fitted reference turns the wrist faster than the person")
+@pytest.mark.xfail(strict=True, reason="known limit (README): after a modification the teaching loop converges again only slowly "
+                   "and the bounds break meanwhile")
 def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs: list[dict]) -> None:
     """The issue's bounds hold in every run, also around a modification: not met
     (measured, seeds 0 and 2, 125 s: energy residual 0.051 and 0.037 J, peak feedforward
