@@ -241,12 +241,19 @@ pub fn xi_with_speed(
     if p.sync_speed_gain == 0.0 && r_x == 0.0 {
         return base;
     }
-    let reg = m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
+    let reg = speed_regulariser(m);
     base + (p.sync_speed_gain * num_v + r_x * num_x) / (den + reg)
 }
 
 /// `v_ref` of [`xi_with_speed`] and [`xi_time_offset`], m/s.
 pub const SPEED_REF_M_PER_S: f64 = 0.01;
+
+/// `M_p v_ref^2`, the term that keeps the normalisation by `v_d^T M v_d` bounded as the
+/// DMP pauses (`M_p` the largest position weight of `M`).
+#[inline]
+fn speed_regulariser(m: &[f64; 6]) -> f64 {
+    m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S
+}
 
 /// `xi` of [`SyncForm::TimeOffset`](crate::params::SyncForm::TimeOffset), the default:
 /// (8) with its gain normalised by the reference speed.
@@ -341,7 +348,7 @@ pub fn xi_time_offset(
         num_x += (x_err[k] + lead) * mv;
         den += v_d[k] * mv;
     }
-    let reg = m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S;
+    let reg = speed_regulariser(m);
     1.0 + (p.sync_speed_gain * num_v + rate * num_x) / (den + reg)
 }
 
