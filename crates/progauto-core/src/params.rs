@@ -160,8 +160,9 @@ pub struct Params {
     /// the free-guidance damping of the first demonstration, F_tau = -D_0 v.
     pub d0_translation: f64,
     /// Diagonal of `D_0`, rotational part, N m s/rad. Default 1 (was 0.5; a one-off study
-    /// of the pick-and-place simulation, 10 seeds of 90 s per value, with the sweep's
-    /// figures for the default in README Results). At kappa near 0 it is
+    /// of the pick-and-place simulation, 10 seeds of 90 s per value, run with the paper's
+    /// form of the synchronisation, then the default; the sweep's figures for today's
+    /// defaults are in README Results). At kappa near 0 it is
     /// most of the wrist's damping in the person's grip; with 0.5 the wrist still swung at
     /// the cues, demonstrations began in motion and the re-fits learned the swing. Without
     /// fixtures 1 of 10 practised seeds reached autonomy with 0.5, 6 with 1, 5 with 2, none
