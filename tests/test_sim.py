@@ -180,6 +180,27 @@ def test_nominal_operator_reaches_autonomy_with_fixtures_in_4_demonstrations() -
     assert m["peak_feedforward_Nm"] < 2.0
 
 
+def test_with_a_noisy_wrist_sensor_the_nominal_operator_still_hands_over_in_4() -> None:
+    """The force lead of the synchronisation reads the wrist sensor, so sensor noise
+    enters the phase rate. Nominal operator, fixtures on, 1 N force noise (0.05 N m)
+    through a 30 Hz filter, seed 0: 4 demonstrations (seeds 0-4: 4, 4, 4, 6, 5); with
+    the force lead off this seed takes 5 (README), so the test fails without it."""
+    from progauto.metrics import run_metrics
+    from progauto.operator import OperatorParams
+    from progauto.robot import load_robot
+
+    spec = load_robot(None)
+    cfg = SimConfig(
+        operator=OperatorParams(), seed=0, duration_s=60.0, robot=spec,
+        force_noise_std_n=1.0, torque_noise_std_nm=0.05, filter_cutoff_hz=30.0,
+    )
+    m = run_metrics(simulate(scenarios.pick_and_place_task(spec), cfg))
+    assert m["demonstrations_to_autonomy"] is not None and m["demonstrations_to_autonomy"] <= 4, m["demonstrations_to_autonomy"]
+    assert m["energy_balance_max_J"] <= 0.01
+    assert m["peak_feedforward_N"] < 20.0
+    assert m["peak_feedforward_Nm"] < 2.0
+
+
 def test_without_fixtures_more_demonstrations_and_larger_error() -> None:
     """Fig. 7 against Fig. 5, the nominal operator, seed 6. Regime, stated (README,
     Results, 10 seeds of each operator): without fixtures the robot never takes over in
