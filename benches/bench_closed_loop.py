@@ -1,7 +1,7 @@
 """The closed loop: real-time factor, where the time goes per step, memory, and the worst
 case of 10^6 consecutive ``Controller`` step calls from Python in a real taught task.
 
-Usage: ``python benches/bench_closed_loop.py [--runs 3] [--duration 30] [--quick] ...``
+Usage: ``python benches/bench_closed_loop.py [--runs 5] [--duration 30] [--quick] ...``
 
 Scenario: ``progauto.scenarios.run_pick_and_place(fixtures=True, seed=0, duration_s=D)``,
 the paper's pick-and-place (MuJoCo plant, Pinocchio dynamics, the core controller through
