@@ -12,7 +12,7 @@ the paper's pick-and-place (MuJoCo plant, Pinocchio dynamics, the core controlle
    ``progauto.sim.simulate``, setup and metrics excluded): median, min, max. Then one
    ``--practised-duration`` (100 s) run with the practised operator of
    ``run_modification`` (``timing_std = 0``), who reaches autonomy early in it (the
-   nominal operator takes longer, 5-8 demonstrations).
+   nominal operator a little later, in 4-5 demonstrations).
 2. Profile of one loop iteration: a ``--profile-duration`` run of the same scenario
    through the unchanged ``progauto.sim.simulate``, with ``Dynamics``, ``Operator``,
    ``Plant`` and ``Controller`` in ``progauto.sim`` replaced by thin

@@ -200,10 +200,19 @@ def test_reference_jumping_across_the_fixture_boundary() -> None:
         # Offset across the path from where the reference is (the pose follows it).
         r = c.step(0.001, p_d + np.array([0.0, off, 0.0]), q0, np.zeros(6), np.zeros(6), lam, z6)
         p_d = np.array(r.p_d)
-        rows.append((r.zeta, np.linalg.norm(r.f_v[:3]), np.linalg.norm(r.f_tau[:3]), off))
+        rows.append(
+            (
+                r.zeta,
+                np.linalg.norm(r.f_v[:3]),
+                np.linalg.norm(r.f_tau[:3]),
+                off,
+                np.linalg.norm(r.v_err[:3]),
+                np.linalg.norm(r.feedforward[:3]),
+            )
+        )
     arr = np.array(rows)
     assert np.isfinite(arr).all()
-    zeta, fv, ftau = arr[:, 0], arr[:, 1], arr[:, 2]
+    zeta, fv, ftau, v_err, ff = arr[:, 0], arr[:, 1], arr[:, 2], arr[:, 4], arr[:, 5]
     assert (zeta[210:400] > 1.0).all() and (zeta[410:600] < 1.0).all()  # out, then in
     assert (fv[zeta >= 1.0] == 0.0).all()
     assert fv[410:600].min() > 0.1  # inside, the fixture pulls
@@ -214,6 +223,12 @@ def test_reference_jumping_across_the_fixture_boundary() -> None:
     assert near.sum() >= 5
     assert (fv[near] <= 0.1 * 30.0 * 102.5 * (1.0 - zeta[near]) ** 2 + 1e-12).all()
     assert fv[near].min() < 1e-3
-    # Largest fixture force: k_vf max(J_U) |M_6 x~| = 0.1 * 1.875 * 5000 * r_bar / sqrt(2)
-    # = 13.3 N (at zeta = 1/2), plus D_0 |v~| = 10 N s/m * 0.1 m/s.
-    assert ftau.max() < 13.3 + 1.0 + 1.0
+    # The fixture never exceeds its largest force, k_vf max(J_U) |M_6 x~| =
+    # 0.1 * 1.875 * 5000 * r_bar / sqrt(2) = 13.3 N (at zeta = 1/2).
+    assert fv.max() < 13.3
+    # No spike: at every step the commanded force is explained by (30)'s terms, the
+    # fixture, the damping on v~ (D_0 = 10 N s/m; kappa ~1e-5, so sqrt(kappa) G adds
+    # < 0.1 N s/m) and the feedforward; the stiffness term kappa K |x~| < 0.01 N here.
+    # Measured: 2.2 N at most, against 13.3 + 1 N for any state.
+    d0 = pa.Params().d0_translation
+    assert (ftau <= fv + (d0 + 0.1) * v_err + ff + 0.01).all()

@@ -169,18 +169,17 @@ def modification_metrics(res: "SimResult", *, segment: int) -> dict[str, Any]:
     out_idx = np.flatnonzero(z > 1.0)
     m["fixture_penetrated"] = bool(out_idx.size)
     m["fixture_reentered"] = bool(out_idx.size and (z[out_idx[-1] :] < 1.0).any())
-    # The re-fit the controller ran at the segment's end uses the recording of this
-    # execution: fit the same samples (the robot's measured poses) with the same
-    # parameters, roll it out from the executed start and compare with the executed path.
-    fitted_after = [f for f in res.fits if f[1] == segment and f[0] >= t[ke] - 1e-9]
+    # The re-fit the controller ran at the segment's end, from its recording of this
+    # execution: roll that DMP out from the executed start and compare with the
+    # executed path (the robot's measured poses).
+    fitted_after = [
+        dmp for (tf, sf), dmp in zip(res.fits, res.fit_dmps) if sf == segment and tf >= t[ke] - 1e-9
+    ]
     m["relearned"] = bool(fitted_after)
     if fitted_after:
-        from ._core import CartesianDmp
-
+        dmp = fitted_after[0]
         p_exec = res.robot_p[ks : ke + 1]
         q_exec = res.robot_q[ks : ke + 1]
-        ts = np.arange(len(p_exec)) * res.dt
-        dmp = CartesianDmp.fit(ts, p_exec, q_exec, res.controller.params)
         rp, _ = dmp.rollout(p_exec[0], q_exec[0], res.dt, dmp.tau_s)
         n = min(len(rp), len(p_exec))
         dev = np.linalg.norm(rp[:n] - p_exec[:n], axis=1)

@@ -128,7 +128,6 @@ class Plant:
         self._gear = np.array(spec.arm_actuator_gear)
         self._unit_gear = bool(np.all(self._gear == 1.0))
         self._grip_act = np.array(spec.gripper_actuator_ids)
-        self._gravity = np.array(m.opt.gravity)
         self._gravity_xyz = tuple(float(x) for x in m.opt.gravity)
 
         self._objects = _graspable_objects(spec, m)

@@ -121,6 +121,8 @@ class SimResult:
     dt: float
     wall_time_s: float
     fits: list[tuple[float, int]]
+    fit_dmps: list[Any]
+    """The DMP each entry of ``fits`` produced (a ``CartesianDmp``, same order)."""
     segment_goals: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]]
     """Per autonomous segment end: (step, goal position, goal orientation) of the DMP
     that ran it (the skill's DMP may be re-fitted afterwards)."""
@@ -236,6 +238,7 @@ def simulate(
     external = np.zeros((steps + 1, 6))
     tau = np.zeros(n)
     fits: list[tuple[float, int]] = []
+    fit_dmps: list[Any] = []
     segment_goals: list[tuple[int, NDArray[np.float64], NDArray[np.float64]]] = []
     ended_col = signal_slices()["segment_ended"].start
     segment_col = signal_slices()["segment"].start
@@ -384,6 +387,7 @@ def simulate(
             seg = ctrl.fit_pending()
             if seg is not None:
                 fits.append((t, int(seg)))
+                fit_dmps.append(ctrl.segment_dmp(int(seg)))
         if autonomy_cycle is None and ctrl.autonomous:
             autonomy_cycle = ctrl.cycle
         if (
@@ -414,6 +418,7 @@ def simulate(
         dt=dt,
         wall_time_s=wall,
         fits=fits,
+        fit_dmps=fit_dmps,
         segment_goals=segment_goals,
         cue_errors=cue_errors,
         joint_torque=torques[:k_done],

@@ -18,6 +18,8 @@ from typing import Any, Optional
 
 import numpy as np
 
+from .operator import OperatorParams
+
 __all__ = ["run_sweep", "summarise"]
 
 #: Hand stiffness (N/m) and yield time (s) grid of the sweep (at TIMING_GRID_STD).
@@ -32,7 +34,7 @@ TIMING_GRID_STD = 0.0
 #: the practised operator (timing variation TIMING_GRID_STD), with and without fixtures.
 ROT_STIFFNESS_NM_PER_RAD = (3.0, 10.0, 30.0)
 #: The nominal grip rotational stiffness (OperatorParams' default).
-_ROT_NOMINAL = 3.0
+_ROT_NOMINAL = OperatorParams().hand_rot_stiffness_Nm_per_rad
 
 _KEYS = (
     "demonstrations_to_autonomy",

@@ -160,7 +160,8 @@ pub struct Params {
     /// the free-guidance damping of the first demonstration, F_tau = -D_0 v.
     pub d0_translation: f64,
     /// Diagonal of `D_0`, rotational part, N m s/rad. Default 1 (was 0.5; a one-off study
-    /// of the pick-and-place simulation, 10 seeds of 90 s per value, run with the paper's
+    /// of the pick-and-place simulation, 10 seeds of 90 s per value (`python
+    /// benches/param_study.py pick-and-place '{"d0_rotation": ...}'` reruns it), run with the paper's
     /// form of the synchronisation, then the default; the sweep's figures for today's
     /// defaults are in README Results). At kappa near 0 it is
     /// most of the wrist's damping in the person's grip; with 0.5 the wrist still swung at

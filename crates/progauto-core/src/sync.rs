@@ -279,8 +279,9 @@ fn speed_regulariser(m: &[f64; 6]) -> f64 {
 /// rate, and (30) is untouched), so it holds.
 ///
 /// Measured (pick-and-place, 10 seeds of 90 s each for the practised operator, timing
-/// variation 0, and the nominal one, 5 %; one-off study with
-/// `scenarios.run_pick_and_place(params=...)`, the defaults' sweep is in the README):
+/// variation 0, and the nominal one, 5 %; `python benches/param_study.py pick-and-place
+/// '{...}'` with the overrides of each row, and `... modification` / `... sync-comparison`
+/// for the modification and Fig. 8 figures; the defaults' sweep is in the README):
 ///
 /// | form (rates with / without fixtures) | with fixtures, practised / nominal | without fixtures, practised / nominal | without: worst energy residual, feedforward |
 /// |---|---|---|---|

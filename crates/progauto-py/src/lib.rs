@@ -1009,6 +1009,23 @@ impl PyDmp {
     }
 }
 
+/// `ts` as a `TaskSpace<M>`, for `N == M` (a const-generic identity: the fields are
+/// copied, `J_bar` element by element).
+fn with_dofs<const N: usize, const M: usize>(
+    ts: &core::taskspace::TaskSpace<N>,
+) -> core::taskspace::TaskSpace<M> {
+    debug_assert_eq!(N, M);
+    core::taskspace::TaskSpace {
+        lambda: ts.lambda,
+        c_x: ts.c_x,
+        j_bar: SMatrix::<f64, M, 6>::from_column_slice(ts.j_bar.as_slice()),
+        coupling: ts.coupling,
+        v: ts.v,
+        min_eigenvalue: ts.min_eigenvalue,
+        singular: ts.singular,
+    }
+}
+
 /// Largest speed-up of a DMP (the upper limit of `Params.max_speedup`).
 const MAX_SPEEDUP: f64 = core::params::MAX_SPEEDUP;
 
@@ -1448,9 +1465,10 @@ struct PyController {
     inner: Controller,
     singular: bool,
     scratch: Vec<f64>,
-    /// `J_bar` (n x 6, column-major) of the last `step_robot`.
-    last_j_bar: Vec<f64>,
-    last_n: usize,
+    /// The task-space quantities of the last `step_robot` (6 or 7 joints), for
+    /// `task_force`.
+    last_ts6: Option<core::taskspace::TaskSpace<6>>,
+    last_ts7: Option<core::taskspace::TaskSpace<7>>,
     limiter6: Option<core::taskspace::TorqueLimiter<6>>,
     limiter7: Option<core::taskspace::TorqueLimiter<7>>,
     /// `J_bar^T (tau_applied - tau_commanded)` of the last `step_robot`.
@@ -1548,9 +1566,14 @@ impl PyController {
         self.last_clipped = clipped;
         self.last_clip = ts.task_force(&(applied - tau));
         self.singular = ts.singular;
-        self.last_n = N;
-        self.last_j_bar.clear();
-        self.last_j_bar.extend_from_slice(ts.j_bar.as_slice());
+        // Kept for task_force; N is 6 or 7 (dof_of), so one of the two is set.
+        if N == 6 {
+            self.last_ts6 = Some(with_dofs::<N, 6>(&ts));
+            self.last_ts7 = None;
+        } else {
+            self.last_ts7 = Some(with_dofs::<N, 7>(&ts));
+            self.last_ts6 = None;
+        }
         fill(&mut rw, applied.as_slice());
         Ok(())
     }
@@ -1567,8 +1590,8 @@ impl PyController {
             inner,
             singular: false,
             scratch: vec![0.0; signal_len()],
-            last_j_bar: Vec::with_capacity(42),
-            last_n: 0,
+            last_ts6: None,
+            last_ts7: None,
             limiter6: None,
             limiter7: None,
             last_clip: Vector6::zeros(),
@@ -1798,22 +1821,24 @@ impl PyController {
         tau: &Bound<'py, PyAny>,
         out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
-        let n = self.last_n;
-        if n == 0 {
-            return Err(raise(
-                py,
-                "StateError",
-                "`task_force` needs a previous step_robot() call".into(),
-            ));
-        }
-        let mut t = [0.0; 7];
-        read_vec(py, tau, "tau", &mut t[..n])?;
-        let f: Vector6<f64> = if n == 6 {
-            SMatrix::<f64, 6, 6>::from_column_slice(&self.last_j_bar).transpose()
-                * SVector::<f64, 6>::from_column_slice(&t[..6])
-        } else {
-            SMatrix::<f64, 7, 6>::from_column_slice(&self.last_j_bar).transpose()
-                * SVector::<f64, 7>::from_column_slice(&t)
+        let f: Vector6<f64> = match (&self.last_ts6, &self.last_ts7) {
+            (Some(ts), _) => {
+                let mut t = SVector::<f64, 6>::zeros();
+                read_vec(py, tau, "tau", t.as_mut_slice())?;
+                ts.task_force(&t)
+            }
+            (None, Some(ts)) => {
+                let mut t = SVector::<f64, 7>::zeros();
+                read_vec(py, tau, "tau", t.as_mut_slice())?;
+                ts.task_force(&t)
+            }
+            (None, None) => {
+                return Err(raise(
+                    py,
+                    "StateError",
+                    "`task_force` needs a previous step_robot() call".into(),
+                ));
+            }
         };
         match out {
             Some(o) => {

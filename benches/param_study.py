@@ -1,0 +1,139 @@
+"""One-off parameter studies behind the figures in `sync.rs`, `params.rs` and the README
+that the sweep does not produce: the same scenarios as `progauto run`, over seeds, with
+`Params` (and sensor) overrides.
+
+Usage::
+
+    python benches/param_study.py pick-and-place '{"max_phase_accel": 0.5}'   # 10 seeds x 90 s,
+        # both operators (timing variation 0 and 5 %), with and without fixtures
+    python benches/param_study.py modification '{}' --seeds 5 --duration 250
+    python benches/param_study.py sync-comparison '{}' --seeds 5 --duration 150
+    python benches/param_study.py pick-and-place '{}' --noise 1.0 --seeds 5 --timing 0.05 --fixtures-only
+
+Prints one line per group (median [min, max] of the demonstrations to autonomy over the
+seeds that reached it, (reached/seeds); the worst energy residual and feedforward) or per
+seed (modification, sync comparison). Runs two processes at a time. No timing enters.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+
+
+def _params(kw: dict[str, Any]) -> Any:
+    from progauto import Params
+
+    return Params(**kw)
+
+
+def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float]) -> dict[str, Any]:
+    from progauto import scenarios
+    from progauto.metrics import run_metrics
+    from progauto.operator import OperatorParams
+    from progauto.robot import load_robot
+    from progauto.sim import SimConfig, simulate
+
+    fixtures, seed, timing, duration, kw, noise = job
+    op = replace(OperatorParams(), timing_std=timing)
+    if noise == 0.0:
+        m, _ = scenarios.run_pick_and_place(
+            fixtures=fixtures, seed=seed, duration_s=duration, operator=op, params=_params(kw)
+        )
+    else:
+        spec = load_robot(None)
+        prm = _params(kw).replace(fixtures_enabled=fixtures)
+        cfg = SimConfig(
+            params=prm, operator=op, seed=seed, duration_s=duration, robot=spec,
+            force_noise_std_n=noise, torque_noise_std_nm=0.05 * noise, filter_cutoff_hz=30.0,
+        )  # fmt: skip
+        m = run_metrics(simulate(scenarios.pick_and_place_task(spec), cfg))
+    return {"fixtures": fixtures, "seed": seed, "timing": timing, **m}
+
+
+def _modification(job: tuple[int, float, dict[str, Any]]) -> dict[str, Any]:
+    from progauto import scenarios
+
+    seed, duration, kw = job
+    m, res = scenarios.run_modification(seed=seed, duration_s=duration, params=_params(kw))
+    t = res.log.time[: len(res.log)]
+    m["autonomy_entered_at_s"] = [round(float(t[k]), 1) for k in np.flatnonzero(res.log["autonomy_entered"] > 0.5)]
+    m["seed"] = seed
+    return m
+
+
+def _sync(job: tuple[int, float, dict[str, Any]]) -> dict[str, Any]:
+    from progauto import scenarios
+
+    seed, duration, kw = job
+    m, _ = scenarios.run_sync_comparison(seed=seed, duration_s=duration, params=_params(kw))
+    return {"seed": seed, **m["variants"]}
+
+
+def _demos(rows: list[dict[str, Any]]) -> str:
+    d = [r["demonstrations_to_autonomy"] for r in rows]
+    ok = [x for x in d if x is not None]
+    s = f"{np.median(ok):.0f} [{min(ok)}, {max(ok)}] ({len(ok)}/{len(d)})" if ok else f"none of {len(d)}"
+    return f"{s}, per seed {d}"
+
+
+def _bounds(rows: list[dict[str, Any]]) -> str:
+    return (
+        f"energy <= {max(r['energy_balance_max_J'] for r in rows):.4f} J, feedforward <= "
+        f"{max(r['peak_feedforward_N'] for r in rows):.1f} N / {max(r['peak_feedforward_Nm'] for r in rows):.2f} N m"
+    )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("scenario", choices=["pick-and-place", "modification", "sync-comparison"])
+    ap.add_argument("params", nargs="?", default="{}", help="Params overrides as JSON (default {})")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--duration", type=float, default=None, help="s (default 90, 150, 70 by scenario)")
+    ap.add_argument("--timing", type=float, action="append", help="operator timing variation(s) (default 0 and 0.05)")
+    ap.add_argument("--fixtures-only", action="store_true")
+    ap.add_argument("--noise", type=float, default=0.0, help="wrist force noise, N (30 Hz filter)")
+    args = ap.parse_args()
+    kw = json.loads(args.params)
+    t0 = time.time()
+    print(f"{args.scenario}, params {kw}, seeds 0-{args.seeds - 1}" + (f", noise {args.noise} N" if args.noise else ""))
+    with ProcessPoolExecutor(2) as ex:
+        if args.scenario == "pick-and-place":
+            duration = args.duration or 90.0
+            timings = args.timing or [0.0, 0.05]
+            fixtures = (True,) if args.fixtures_only else (True, False)
+            jobs = [(f, s, tm, duration, kw, args.noise) for f in fixtures for tm in timings for s in range(args.seeds)]
+            rows = list(ex.map(_pick_and_place, jobs))
+            for f in fixtures:
+                for tm in timings:
+                    sel = [r for r in rows if r["fixtures"] == f and r["timing"] == tm]
+                    print(f"  fixtures={f!s:5} timing {tm:g}: {_demos(sel)}; {_bounds(sel)}")
+        elif args.scenario == "modification":
+            duration = args.duration or 150.0
+            for m in ex.map(_modification, [(s, duration, kw) for s in range(args.seeds)]):
+                print(
+                    f"  seed {m['seed']}: kappa < 0.5 after {m.get('kappa_below_half_after_s')} s, re-entered "
+                    f"{m.get('fixture_reentered')}, re-fit within {1e3 * m.get('relearned_path_max_deviation_m', float('nan')):.1f} mm, "
+                    f"autonomy entered at {m['autonomy_entered_at_s']} s; {_bounds([m])}"
+                )
+        else:
+            duration = args.duration or 70.0
+            for r in ex.map(_sync, [(s, duration, kw) for s in range(args.seeds)]):
+                parts = [
+                    f"{name}: demos {v['demonstrations_to_autonomy']}, RMS {v['rms_orientation_error_rad']:.3f} rad / "
+                    f"{1e3 * v['rms_tracking_error_m']:.1f} mm, {_bounds([v])}"
+                    for name, v in r.items()
+                    if name != "seed"
+                ]
+                print(f"  seed {r['seed']}: " + " | ".join(parts))
+    print(f"({time.time() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
