@@ -34,6 +34,11 @@ import numpy as np
 
 #: Width of the forcing-term gate beyond tau_s, in normalised time (dmp.rs GATE_WIDTH).
 GATE_WIDTH = 0.05
+#: Resting tail of the fit, fraction of tau_s (dmp.rs TAIL); the path table spans it.
+TAIL = 0.1
+#: Path table of the projection form (path.rs): one pose per 20 ms of nominal time,
+#: rolled out at 1 ms; the lead searched 1 s behind and 1.5 s ahead.
+TABLE_STEP_S, ROLLOUT_STEP_S, WINDOW_BACK_S, WINDOW_AHEAD_S = 0.02, 0.001, 1.0, 1.5
 
 
 # ---------------------------------------------------------------- small vector helpers
@@ -169,6 +174,80 @@ class NumpyGuidedController:
         self.D = self.D0.copy()
         self.G = np.zeros((6, 6))
         self.damping_age = 2**32 - 1
+        self.table_p = np.zeros((0, 3))
+        self.table_q = np.zeros((0, 4))
+        if P.sync_form == "projection":
+            self._roll_out_table(dmp)
+
+    def _roll_out_table(self, dmp: Any) -> None:
+        """The DMP's nominal rollout from the demonstration's start (tau = tau_s), one
+        pose per TABLE_STEP_S, for the projection form of xi."""
+        saved = (self.p_d, self.z, self.q_d, self.w_s, self.x)
+        tw = np.array(dmp.start_twist, dtype=float)
+        self.p_d = np.array(dmp.start_position, dtype=float)
+        self.q_d = quat_positive(np.array(dmp.start_orientation, dtype=float))
+        self.z, self.w_s, self.x = tw[:3] * self.tau_s, tw[3:] * self.tau_s, 1.0
+        n = int(math.ceil(self.tau_s * (1.0 + TAIL + GATE_WIDTH) / TABLE_STEP_S)) + 1
+        every = int(round(TABLE_STEP_S / ROLLOUT_STEP_S))
+        h = TABLE_STEP_S / every / self.tau_s
+        ps, qs = [self.p_d.copy()], [self.q_d.copy()]
+        for _ in range(1, n):
+            for _ in range(every):
+                b = self.brackets()
+                self.z = self.z + h * b[:3]
+                self.p_d = self.p_d + h * self.z
+                self.w_s = self.w_s + h * b[3:]
+                self.q_d = quat_mul(quat_exp(0.5 * h * self.w_s), self.q_d)
+                self.x = self.x * math.exp(-self.alpha_x * h)
+            q = self.q_d if self.q_d @ qs[-1] >= 0.0 else -self.q_d
+            ps.append(self.p_d.copy())
+            qs.append(q.copy())
+        self.table_p, self.table_q = np.array(ps), np.array(qs)
+        self.p_d, self.z, self.q_d, self.w_s, self.x = saved
+
+    def projected_lead(self, p: np.ndarray, q: np.ndarray, reg: float) -> float:
+        """The robot's lead along the learned path (s of nominal time): the minimiser of
+        (x(t) - x_r)^T M (x(t) - x_r) + reg (t - t_now)^2 over the window, with the robot
+        shifted by the reference's offset from the table at t_now (path.rs)."""
+        n = len(self.table_p)
+        if n < 3:
+            return 0.0
+        # Past the table's end the path rests on its goal: the lead is measured from there.
+        t_now = min(-self.tau_s * math.log(max(self.x, 1e-300)) / self.alpha_x, (n - 1) * TABLE_STEP_S)
+        u = min(max(t_now / TABLE_STEP_S, 0.0), n - 1.0)
+        i = min(int(math.floor(u)), n - 1)
+        j = min(i + 1, n - 1)
+        w = u - i
+        p_tab = self.table_p[i] * (1 - w) + self.table_p[j] * w
+        q_tab = self.table_q[i] * (1 - w) + self.table_q[j] * w
+        q_tab = q_tab / np.linalg.norm(q_tab)
+        p_r = p - (self.p_d - p_tab)
+        dq = quat_mul(self.q_d, quat_conj(q_tab))
+        q_r = quat_mul(quat_conj(dq), q)
+        tc = max(t_now, 0.0)
+        lo = max(int(math.floor((tc - WINDOW_BACK_S) / TABLE_STEP_S)), 0)
+        hi = min(int(math.ceil((tc + WINDOW_AHEAD_S) / TABLE_STEP_S)), n - 1)
+        idx = np.arange(lo, hi + 1)
+        dp = p_r - self.table_p[idx]
+        # Vector part of q_r * q_i^-1, for every entry.
+        e = np.array([quat_mul(q_r, quat_conj(qi))[1:] for qi in self.table_q[idx]])
+        dt = idx * TABLE_STEP_S - t_now
+        cost = (dp * dp) @ self.m_sync[:3] + (e * e) @ self.m_sync[3:] + reg * dt * dt
+        k = int(np.argmin(cost))
+        best = int(idx[k])
+        t_best = best * TABLE_STEP_S
+        if 0 < best < n - 1:
+            def c(m: int) -> float:
+                d = p_r - self.table_p[m]
+                ee = quat_mul(q_r, quat_conj(self.table_q[m]))[1:]
+                tt = m * TABLE_STEP_S - t_now
+                return float(d * d @ self.m_sync[:3] + ee * ee @ self.m_sync[3:] + reg * tt * tt)
+
+            c0, c1, c2 = c(best - 1), float(cost[k]), c(best + 1)
+            curv = c0 - 2 * c1 + c2
+            if curv > 0.0:
+                t_best += TABLE_STEP_S * min(max(0.5 * (c0 - c2) / curv, -0.5), 0.5)
+        return t_best - t_now
 
     def set_state(
         self,
@@ -237,10 +316,22 @@ class NumpyGuidedController:
             return s_dot
         sigma = self.tau_s / self.tau
         target = min(max(max(xi, 0.0) + P.delta, P.delta), P.max_speedup)
-        rate = min(max(P.a_tau * (target - sigma), -P.max_phase_accel), P.max_phase_accel)
+        bound = self.accel_bound()
+        rate = min(max(P.a_tau * (target - sigma), -bound), bound)
         sigma_next = min(max(sigma + dt * rate, P.delta), P.max_speedup)
         self.tau = self.tau_s / sigma_next
         return (sigma_next - sigma) / dt / self.tau_s
+
+    def accel_bound(self) -> float:
+        """Bound on |d sigma/dt|: relaxed where the nominal twist [z; w_s]/tau_s is slow
+        (phase_accel_lin / _ang), within [max_phase_accel, 20/s]."""
+        P = self.P
+        if P.phase_accel_lin <= 0.0 and P.phase_accel_ang <= 0.0:
+            return P.max_phase_accel
+        lin = float(np.linalg.norm(self.z)) / self.tau_s
+        ang = float(np.linalg.norm(self.w_s)) / self.tau_s
+        b = min(P.phase_accel_lin / lin if lin > 0.0 else math.inf, P.phase_accel_ang / ang if ang > 0.0 else math.inf)
+        return min(max(b, P.max_phase_accel), max(20.0, P.max_phase_accel))
 
     # ---------------------------------------------------------------- damping
 
@@ -323,6 +414,18 @@ class NumpyGuidedController:
             xi = 1.0 + (P.sync_speed_gain * float(v_err0 @ mv) + r_x * float(x_lead @ mv)) / (
                 float(v_d @ mv) + reg
             )
+        elif P.sync_form == "projection":
+            # The time-offset law with the lead projected onto the learned path; with
+            # fixtures the person's force and torque count as leads (c_f F_P, c_t tau_P).
+            fix = P.fixtures_enabled
+            r_x = P.sync_offset_rate if fix else P.sync_offset_rate_free
+            c_f = P.sync_force_compliance if fix else 0.0
+            c_t = P.sync_torque_compliance if fix else 0.0
+            p_lead = p + c_f * f_h[:3]
+            q_lead = quat_mul(quat_exp(0.5 * c_t * f_h[3:]), q)
+            m_p = max(self.m_sync[0], self.m_sync[1], self.m_sync[2])
+            lead = self.projected_lead(p_lead, q_lead, m_p * P.sync_projection_speed_ref**2)
+            xi = 1.0 + r_x * lead + P.sync_speed_gain * float(v_err0 @ mv) / (float(v_d @ mv) + reg)
         else:
             # (8), plus the time-offset term w r_x (x~_in . M v_d) / (same), x~_in the part
             # of the error inside the deadband, w = 1 with fixtures, kappa without.

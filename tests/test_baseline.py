@@ -78,6 +78,8 @@ SESSIONS: dict[str, dict[str, Any]] = {
     "defaults": dict(params=progauto.Params()),
     # (8) as printed with its deadband, plus the relative-speed and in-band offset terms.
     "paper_form": dict(params=progauto.Params(sync_form="paper")),
+    # The time-offset form (the default before the projection): the lead along v_d.
+    "time_offset_form": dict(params=progauto.Params(sync_form="time_offset")),
     # The default form without fixtures: the other rate, no force lead.
     "defaults_no_fixtures": dict(params=progauto.Params(fixtures_enabled=False)),
     "push_stiff_low_tank": dict(params=_params(kappa_0=0.5, x_t0=0.02)),
@@ -119,12 +121,14 @@ def check_exercised(name: str, s: session.Session) -> None:
     tau_s = s.dmp.tau_s
     if name.startswith("defaults"):
         assert s.params.sync_speed_gain > 0.0 and s.params.max_phase_accel <= 1.0
-        assert s.params.sync_form == "time_offset" and s.params.sync_offset_rate > 0.0
+        assert s.params.sync_form == "projection" and s.params.sync_offset_rate > 0.0
         # The person's force along the reference (the force lead's input) is not zero.
         along = np.einsum("ij,ij->i", s.signal("f_h")[:, :3], s.signal("v_d")[:, :3])
         assert np.abs(along).max() > 0.01
     if name == "defaults_no_fixtures":
         assert not s.params.fixtures_enabled and s.params.sync_offset_rate_free > 0.0
+    if name == "time_offset_form":
+        assert s.params.sync_form == "time_offset"
     if name == "paper_form":
         assert s.params.sync_form == "paper" and s.params.sync_offset_rate > 0.0
     if name == "slow_person":

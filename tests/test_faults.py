@@ -208,6 +208,8 @@ def test_reference_jumping_across_the_fixture_boundary() -> None:
                 off,
                 np.linalg.norm(r.v_err[:3]),
                 np.linalg.norm(r.feedforward[:3]),
+                r.kappa,
+                np.linalg.norm(r.x_err[:3]),
             )
         )
     arr = np.array(rows)
@@ -227,8 +229,11 @@ def test_reference_jumping_across_the_fixture_boundary() -> None:
     # 0.1 * 1.875 * 5000 * r_bar / sqrt(2) = 13.3 N (at zeta = 1/2).
     assert fv.max() < 13.3
     # No spike: at every step the commanded force is explained by (30)'s terms, the
-    # fixture, the damping on v~ (D_0 = 10 N s/m; kappa ~1e-5, so sqrt(kappa) G adds
-    # < 0.1 N s/m) and the feedforward; the stiffness term kappa K |x~| < 0.01 N here.
-    # Measured: 2.2 N at most, against 13.3 + 1 N for any state.
-    d0 = pa.Params().d0_translation
-    assert (ftau <= fv + (d0 + 0.1) * v_err + ff + 0.01).all()
+    # fixture, the damping on v~ (D = D_0 + sqrt(kappa) G, G = 2 zeta sqrt(k_T Lambda)
+    # for this diagonal Lambda; kappa stays below 1e-3 here), the stiffness kappa K |x~|
+    # and the feedforward. Measured: 2.2 N at most, against 13.3 + 1 N for any state.
+    kappa, x_err = arr[:, 6], arr[:, 7]
+    prm = pa.Params()
+    g = 2.0 * prm.damping_ratio * np.sqrt(prm.k_t * 3.0)
+    damping = (prm.d0_translation + np.sqrt(kappa) * g) * v_err
+    assert (ftau <= fv + damping + kappa * prm.k_t * x_err + ff + 0.01).all()

@@ -354,6 +354,42 @@ def test_no_yield_while_the_intended_motion_is_at_rest() -> None:
     np.testing.assert_allclose(w[3:], [-3.0 * 0.03, 0.0, 0.0], atol=1e-9)
 
 
+def test_yields_in_every_direction_at_an_interior_rest_but_holds_the_goal() -> None:
+    """Fig. 8's segment: a translation, a pure rotation in place, a translation, the via
+    points passed at rest. Held 1 cm off in position during the turn, the person yields
+    (the force fades with the yield time); with rest_yield = 0 (the earlier model) they
+    keep pulling the robot to their own via point; at the goal they hold it either way."""
+    B = A + np.array([0.0, 0.2, 0.0])
+    C = B + np.array([0.0, 0.2, 0.0])
+    q1 = quat_mul(rotvec_to_quat([0.0, 0.0, 1.0]), QA)
+    seg = Segment(
+        via=[(A, QA), (B, QA), (B, q1), (C, q1)], duration_s=6.0, stop_at_via=True, via_fractions=[0.0, 1 / 3, 2 / 3, 1.0]
+    )
+    task = Task([seg, Segment(via=[(C, q1), (A, QA)], duration_s=6.0)])
+    off = np.array([0.0, 0.0, 0.01])
+    for rest_yield in (1.0, 0.0):
+        prm = OperatorParams(start_delay_s=0.0, pace_force_N=None, rest_yield=rest_yield, dwell_min_s=2.0, dwell_max_s=2.0, **QUIET)
+        op = Operator(task, prm, seed=0)
+        op.step(0.0, A, QA, np.zeros(6))
+        assert op.path is not None
+        f_turn, f_goal = [], []
+        for k in range(1, 7500):
+            t = k * 1e-3
+            s = op.path.sample(min(t, 6.0))
+            held = 2.5 <= t < 3.9 or t >= 6.5  # during the turn, and at the goal in the dwell
+            p = np.array(s[:3]) + (off if held else 0.0)
+            w, _ = op.step(t, p, np.array(s[3:7]), np.zeros(6) if held else np.array(s[7:]))
+            if 3.5 <= t < 3.9:
+                f_turn.append(w[2])
+            if 7.2 <= t < 7.4:
+                f_goal.append(w[2])
+        assert np.allclose(f_goal, -200.0 * 0.01, atol=0.05), f_goal[-1]  # the goal is held
+        if rest_yield:
+            assert abs(np.mean(f_turn)) < 0.1, np.mean(f_turn)  # yielded within 1 s (T_y = 0.2 s)
+        else:
+            assert np.allclose(f_turn, -200.0 * 0.01, atol=0.05), f_turn[-1]
+
+
 def test_point_mass_robot_is_led_to_the_segment_ends_and_cued_once_per_segment() -> None:
     op = Operator(pick_and_place(), OperatorParams(), seed=5)
     ts, ws, cues, robot = simulate(op, 14.0)
@@ -659,6 +695,7 @@ def test_step_writes_into_out_and_validates_its_inputs() -> None:
         ("yield_time_s", 0.0),
         ("yield_gain", 1.5),
         ("via_noise_m", -0.01),
+        ("rest_yield", 1.5),
         ("timing_std", "0.1"),
         ("dwell_max_s", 0.1),  # below dwell_min_s = 0.3
         ("move_speed_m_per_s", 0.001),  # below rest_speed_m_per_s

@@ -235,14 +235,15 @@ def test_modification_is_penetrated_reentered_relearned(modification_runs: list[
         assert m["kappa_below_half_after_s"] is not None and m["kappa_below_half_after_s"] <= 0.5
         assert m["fixture_penetrated"]
         assert m["fixture_reentered"]
-        assert m["relearned"]  # the 5 mm bound is in the strict xfail below
+        assert m["relearned"]  # the 5 mm bound: the next test
 
 
-@pytest.mark.xfail(strict=True, reason="known limit (README): the re-fitted DMP is not within 5 mm of the "
-                   "modified execution on every seed (5.5 mm on seed 0)")
 def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> None:
-    """The issue's 5 mm: not met on every seed (measured, 125 s: 5.5 mm on seed 0,
-    2.8 mm on seed 2; over seeds 0-4 at 150 s 2.8-5.5 mm, within 5 mm on 3)."""
+    """The issue's 5 mm between the re-fitted DMP and the modified execution. Measured
+    over seeds 0-4 at 150 s: 2.7-4.2 mm (`python benches/param_study.py modification
+    '{}' --seeds 5`). With the synchronisation along v_d (`sync_form="time_offset"`, the
+    earlier default) seed 0 took 5.5 mm: the projected lead keeps the DMP closer to the
+    person along the modified segment, so the execution it is fitted to is smoother."""
     for m in modification_runs:
         assert m["relearned_path_max_deviation_m"] <= 0.005
 
@@ -251,11 +252,35 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
                    "and the bounds break meanwhile")
 def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs: list[dict]) -> None:
     """The issue's bounds hold in every run, also around a modification: not met
-    (measured, seeds 0 and 2, 125 s: energy residual 0.051 and 0.037 J, peak feedforward
-    torque 7.0 and 3.3 N m, in the cycles after the modification)."""
+    (measured, seeds 0-4, 150 s: energy residual 0.022-0.071 J, peak feedforward
+    11-35 N and 1.7-7.1 N m, in the cycles after the modification)."""
     for m in modification_runs:
         assert m["energy_balance_max_J"] <= 0.01
         assert m["peak_feedforward_N"] < 20.0
         assert m["peak_feedforward_Nm"] < 2.0
 
 
+
+
+@pytest.fixture(scope="module")
+def sync_runs() -> list[dict]:
+    return [scenarios.run_sync_comparison(seed=s, duration_s=50.0)[0]["variants"] for s in (1, 3)]
+
+
+def test_sync_comparison_orientation_synchronisation_hands_over_earlier(sync_runs: list[dict]) -> None:
+    """Fig. 8 (translation, pure rotation, translation; nominal person, 5 % timing
+    variation), seeds 1 and 3, 50 s: with position + orientation synchronisation the
+    robot is autonomous after 3 demonstrations, within every bound; position-only is not
+    (its DMP cannot see the person leading the turn) and its orientation error is 4-5x
+    larger. Measured, and this fails: with the earlier synchronisation along v_d and a
+    constant phase-acceleration bound (`sync_form="time_offset", phase_accel_lin=0,
+    phase_accel_ang=0, max_speedup=2`) neither seed hands over (the DMP pauses at the
+    rest before the turn), and with the earlier operator (`rest_yield=0`) neither variant
+    does on either seed (README, Results)."""
+    for v in sync_runs:
+        po, p = v["position+orientation"], v["position-only"]
+        assert po["demonstrations_to_autonomy"] is not None and po["demonstrations_to_autonomy"] <= 4
+        assert p["demonstrations_to_autonomy"] is None
+        assert po["rms_orientation_error_rad"] < 0.5 * p["rms_orientation_error_rad"]
+        assert po["energy_balance_max_J"] <= 0.01
+        assert po["peak_feedforward_N"] < 20.0 and po["peak_feedforward_Nm"] < 2.0

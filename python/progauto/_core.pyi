@@ -53,13 +53,17 @@ class Params:
         deadband_orientation_rad: float = ...,
         sync_weights: list[float] | tuple[float, ...] | None = ...,
         sync_law: Literal["phase_rate", "printed"] = ...,
-        sync_form: Literal["time_offset", "paper"] = ...,
+        sync_form: Literal["time_offset", "projection", "paper"] = ...,
         max_speedup: float = ...,
         max_phase_accel: float = ...,
+        phase_accel_lin: float = ...,
+        phase_accel_ang: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
         sync_force_compliance: float = ...,
+        sync_torque_compliance: float = ...,
+        sync_projection_speed_ref: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -107,13 +111,17 @@ class Params:
         deadband_orientation_rad: float = ...,
         sync_weights: list[float] | tuple[float, ...] | None = ...,
         sync_law: Literal["phase_rate", "printed"] = ...,
-        sync_form: Literal["time_offset", "paper"] = ...,
+        sync_form: Literal["time_offset", "projection", "paper"] = ...,
         max_speedup: float = ...,
         max_phase_accel: float = ...,
+        phase_accel_lin: float = ...,
+        phase_accel_ang: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
         sync_force_compliance: float = ...,
+        sync_torque_compliance: float = ...,
+        sync_projection_speed_ref: float = ...,
         r_bar: float = ...,
         theta_bar: float = ...,
         k_vf: float = ...,
@@ -185,6 +193,10 @@ class Params:
     @property
     def max_phase_accel(self) -> float: ...
     @property
+    def phase_accel_lin(self) -> float: ...
+    @property
+    def phase_accel_ang(self) -> float: ...
+    @property
     def sync_speed_gain(self) -> float: ...
     @property
     def sync_offset_rate(self) -> float: ...
@@ -193,7 +205,11 @@ class Params:
     @property
     def sync_force_compliance(self) -> float: ...
     @property
-    def sync_form(self) -> Literal["time_offset", "paper"]: ...
+    def sync_torque_compliance(self) -> float: ...
+    @property
+    def sync_projection_speed_ref(self) -> float: ...
+    @property
+    def sync_form(self) -> Literal["time_offset", "projection", "paper"]: ...
     @property
     def r_bar(self) -> float: ...
     @property

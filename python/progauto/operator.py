@@ -234,6 +234,20 @@ class OperatorParams:
     """omega_ref (rad/s) of the rate weighting of the rotational yield projector; range
     (0, 10]. Nominal 0.1 rad/s (about 6 deg/s)."""
 
+    rest_yield: float = 1.0
+    """Share (-) of full yielding while the person passes an interior via point at rest
+    (segments with ``stop_at_via``, Fig. 8's task); range [0, 1]. Such a rest is not a
+    goal: the person lets the robot settle where it rests (and where it turns in place)
+    and keeps holding only the segment's end. The projectors of the yield become
+    ``(|v|^2 I - v v^T) / (|v|^2 + v_ref^2) + h c v_ref^2 / (|v|^2 + v_ref^2) I`` (and the
+    same with omega), so at rest they are ``h c I``; ``c`` is this value and ``h`` is 1 up
+    to the last interior via point, falling smoothly to 0 over the last interval (the
+    goal is held). 0 gives the earlier model, in which the person held their noisy rest
+    points (1 cm per axis) against the fixture with the full hand stiffness: 3-6 N at
+    every rest, and on Fig. 8's task kappa never rose, not even with the timing repeated
+    exactly and synchronisation off (measured, README). No effect on segments without
+    rests at via points (pick-and-place). Nominal 1 (assumed)."""
+
     via_noise_m: float = 0.01
     """Std (m, per axis) of the per-repetition offset of interior via points; range
     [0, 0.2]. Nominal 1 cm: mid-path spread of repeated free reaching movements, of the
@@ -359,6 +373,7 @@ class OperatorParams:
         "yield_gain": (0.0, True, 1.0, True),
         "yield_speed_ref_m_per_s": (0.0, False, 1.0, True),
         "yield_rate_ref_rad_per_s": (0.0, False, 10.0, True),
+        "rest_yield": (0.0, True, 1.0, True),
         "via_noise_m": (0.0, True, 0.2, True),
         "via_noise_rad": (0.0, True, 0.5, True),
         "end_noise_m": (0.0, True, 0.05, True),
@@ -643,6 +658,11 @@ class Operator:
         self._insist_cycle: Optional[int] = None
         self._vref2 = P.yield_speed_ref_m_per_s**2
         self._wref2 = P.yield_rate_ref_rad_per_s**2
+        self._rest_yield = P.rest_yield
+        # Interior rests of the current path: full yield up to _rest_t1, fading to 0 at
+        # _rest_t2 (rest_yield); _rest_t1 = -inf: none.
+        self._rest_t1 = -_INF
+        self._rest_t2 = -_INF
         pf = P.pace_force_N
         self._pace_on = pf is not None and pf != _INF
         self._inv_pace_F = 1.0 / pf if pf is not None and pf != _INF else 0.0
@@ -863,6 +883,11 @@ class Operator:
         self._sample = path.sample
         self._t_motion_end = path.t1
         self._end_p = path.positions[-1].tolist()
+        if path.stop_at_via and len(path.times) > 2 and self._rest_yield > 0.0:
+            self._rest_t1 = float(path.times[-2])
+            self._rest_t2 = float(path.times[-1])
+        else:
+            self._rest_t1 = self._rest_t2 = -_INF
 
     def _next_segment(self) -> None:
         self._segment += 1
@@ -1016,29 +1041,39 @@ class Operator:
         al = self._alpha
         r = self._r  # the hand target moves along the path at the pace: v_h = r v_i + ...
 
-        # --- translation: yield across the intended velocity
+        # Interior rests (rest_yield): h c added to the projectors' identity share at rest.
+        if s <= self._rest_t1:
+            hc = self._rest_yield
+        elif s < self._rest_t2:
+            hc = self._rest_yield * (1.0 - _smooth01((s - self._rest_t1) / (self._rest_t2 - self._rest_t1)))
+        else:
+            hc = 0.0
+
+        # --- translation: yield across the intended velocity,
+        # P = (s2e I - v v^T) / (s2 + v_ref^2) with s2e = s2 + h c v_ref^2
         ex, ey, ez = px - pix, py - piy, pz - piz
         s2 = vix * vix + viy * viy + viz * viz
         den = 1.0 / (s2 + self._vref2)
+        s2e = s2 + hc * self._vref2
         d = (vix * ex + viy * ey + viz * ez) * g
-        tx = (s2 * g * ex - vix * d) * den
-        ty = (s2 * g * ey - viy * d) * den
-        tz = (s2 * g * ez - viz * d) * den
+        tx = (s2e * g * ex - vix * d) * den
+        ty = (s2e * g * ey - viy * d) * den
+        tz = (s2e * g * ez - viz * d) * den
         yx, yy, yz = self._yp
         yx += al * (tx - yx)
         yy += al * (ty - yy)
         yz += al * (tz - yz)
         self._yp = (yx, yy, yz)
         d = vix * yx + viy * yy + viz * yz
-        ox = (s2 * yx - vix * d) * den
-        oy = (s2 * yy - viy * d) * den
-        oz = (s2 * yz - viz * d) * den
+        ox = (s2e * yx - vix * d) * den
+        oy = (s2e * yy - viy * d) * den
+        oz = (s2e * yz - viz * d) * den
         ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty  # dy/dt
         d = vix * ux + viy * uy + viz * uz
         K, D = self._K, self._D
-        Fx = K * (pix + ox - px) + D * (r * vix + (s2 * ux - vix * d) * den - vx)
-        Fy = K * (piy + oy - py) + D * (r * viy + (s2 * uy - viy * d) * den - vy)
-        Fz = K * (piz + oz - pz) + D * (r * viz + (s2 * uz - viz * d) * den - vz)
+        Fx = K * (pix + ox - px) + D * (r * vix + (s2e * ux - vix * d) * den - vx)
+        Fy = K * (piy + oy - py) + D * (r * viy + (s2e * uy - viy * d) * den - vy)
+        Fz = K * (piz + oz - pz) + D * (r * viz + (s2e * uz - viz * d) * den - vz)
         if adapt and self._pace_on:
             # Pace target from the force the robot exerts on the hand (-F) along the
             # intended velocity (1 at intended speeds below v_ref).
@@ -1061,9 +1096,10 @@ class Operator:
         rx, ry, rz = k * ea, k * eb, k * ec
         w2 = wix * wix + wiy * wiy + wiz * wiz
         rden = 1.0 / (w2 + self._wref2)
-        # yield target g * P_omega * (-r_e); P_omega = (|w|^2 I - w w^T) / (|w|^2 + w_ref^2)
+        w2e = w2 + hc * self._wref2
+        # yield target g * P_omega * (-r_e); P_omega = (w2e I - w w^T) / (|w|^2 + w_ref^2)
         d = (wix * rx + wiy * ry + wiz * rz) * g
-        w2g = w2 * g
+        w2g = w2e * g
         tx = (wix * d - w2g * rx) * rden
         ty = (wiy * d - w2g * ry) * rden
         tz = (wiz * d - w2g * rz) * rden
@@ -1073,9 +1109,9 @@ class Operator:
         yz += al * (tz - yz)
         self._yr = (yx, yy, yz)
         d = wix * yx + wiy * yy + wiz * yz
-        Yx = (w2 * yx - wix * d) * rden
-        Yy = (w2 * yy - wiy * d) * rden
-        Yz = (w2 * yz - wiz * d) * rden
+        Yx = (w2e * yx - wix * d) * rden
+        Yy = (w2e * yy - wiy * d) * rden
+        Yz = (w2e * yz - wiz * d) * rden
         th2 = Yx * Yx + Yy * Yy + Yz * Yz
         if th2 > 1e-18:
             # Q_h * Q^-1 = exp(Y) * q_e
@@ -1095,9 +1131,9 @@ class Operator:
         ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty
         d = wix * ux + wiy * uy + wiz * uz
         Kr, Dr = self._Kr, self._Dr
-        Tx = Kr * rx + Dr * (r * wix + (w2 * ux - wix * d) * rden - wx)
-        Ty_ = Kr * ry + Dr * (r * wiy + (w2 * uy - wiy * d) * rden - wy)
-        Tz = Kr * rz + Dr * (r * wiz + (w2 * uz - wiz * d) * rden - wz)
+        Tx = Kr * rx + Dr * (r * wix + (w2e * ux - wix * d) * rden - wx)
+        Ty_ = Kr * ry + Dr * (r * wiy + (w2e * uy - wiy * d) * rden - wy)
+        Tz = Kr * rz + Dr * (r * wiz + (w2e * uz - wiz * d) * rden - wz)
         self._last = (S, ox, oy, oz, Yx, Yy, Yz)
         return (Fx, Fy, Fz, Tx, Ty_, Tz)
 

@@ -230,7 +230,11 @@ def run_sync_comparison(
     progress: bool = False,
 ) -> tuple[dict[str, Any], dict[str, SimResult]]:
     """Fig. 8: position+orientation synchronisation against position-only (M with its
-    orientation block set to zero), the person's timing varying between repetitions."""
+    orientation block set to zero), the person's timing varying between repetitions.
+
+    The person is the nominal operator (5 % timing variation between repetitions); an
+    earlier version used 20 % (``--timing-std 0.2``), where neither variant reaches
+    autonomy (README, Results)."""
     spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     task = sync_task(spec)
     base = params or Params()
@@ -239,7 +243,7 @@ def run_sync_comparison(
         "position+orientation": base,
         "position-only": base.replace(sync_weights=m6[:3] + [0.0, 0.0, 0.0]),
     }
-    op = operator or replace(OperatorParams(), timing_std=0.2)
+    op = operator or OperatorParams()
     metrics: dict[str, Any] = {"scenario": "sync-comparison", "seed": seed, "variants": {}}
     results: dict[str, SimResult] = {}
     for name, prm in variants.items():

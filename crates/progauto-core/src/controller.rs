@@ -46,6 +46,7 @@ use crate::error::{check_dt, check_finite, Error, Result};
 use crate::fixture;
 use crate::impedance;
 use crate::params::{Params, SyncForm};
+use crate::path::PathTable;
 use crate::quaternion::{self as quat, Quat};
 use crate::skill::{Skill, SkillSegment, SKILL_FORMAT_VERSION};
 use crate::stiffness;
@@ -293,6 +294,8 @@ pub struct Controller {
     segment: usize,
     cycle: usize,
     skill: Vec<SkillSegment>,
+    /// The learned paths of the segments, for [`SyncForm::Projection`] (empty otherwise).
+    paths: Vec<PathTable>,
     gripper_closed: bool,
     gripper_at_start: bool,
     dmp_state: DmpState,
@@ -394,6 +397,7 @@ impl Controller {
             segment: 0,
             cycle: 0,
             skill,
+            paths: vec![PathTable::default(); params.max_segments],
             gripper_closed: false,
             gripper_at_start: false,
             dmp_state: DmpState::at_rest(Vector3::zeros(), quat::identity()),
@@ -719,6 +723,7 @@ impl Controller {
             });
         }
         dmp.check()?;
+        self.set_path(segment, &dmp);
         self.skill[segment].dmp = Some(dmp);
         if matches!(self.pending, Some((s, _)) if s == segment) {
             self.pending = None;
@@ -739,8 +744,17 @@ impl Controller {
         self.pending = None;
         self.out.fit_pending = false;
         let dmp = fitted?;
+        self.set_path(segment, &dmp);
         self.skill[segment].dmp = Some(dmp);
         Ok(Some(segment))
+    }
+
+    /// Rolls out the path table of `segment` (only for [`SyncForm::Projection`]; outside
+    /// the step).
+    fn set_path(&mut self, segment: usize, dmp: &CartesianDmp) {
+        if self.params.sync_form == SyncForm::Projection && segment < self.paths.len() {
+            self.paths[segment] = PathTable::from_dmp(dmp);
+        }
     }
 
     /// The learned skill.
@@ -773,6 +787,12 @@ impl Controller {
             }
         }
         self.skill = skill.segments;
+        for k in 0..self.skill.len() {
+            if let Some(d) = self.skill[k].dmp.take() {
+                self.set_path(k, &d);
+                self.skill[k].dmp = Some(d);
+            }
+        }
         self.gripper_at_start = skill.gripper_closed_at_start;
         Ok(())
     }
@@ -911,6 +931,37 @@ impl Controller {
                     c_f,
                 )
             }
+            SyncForm::Projection => {
+                let (rate, c_f, c_t) = if p.fixtures_enabled {
+                    (
+                        p.sync_offset_rate,
+                        p.sync_force_compliance,
+                        p.sync_torque_compliance,
+                    )
+                } else {
+                    (p.sync_offset_rate_free, 0.0, 0.0)
+                };
+                // The person's force counts as a position lead c_f F_P, as in TimeOffset,
+                // and their torque as an orientation lead c_t tau_P.
+                let p_lead = m.p + f_h.fixed_rows::<3>(0) * c_f;
+                let q_lead = quat::mul(
+                    &quat::exp(&(f_h.fixed_rows::<3>(3) * (0.5 * c_t)).into_owned()),
+                    &m.q,
+                );
+                let m_p_max = self.m_sync[0].max(self.m_sync[1]).max(self.m_sync[2]);
+                let lead = self.paths.get(self.segment).map_or(0.0, |t| {
+                    t.lead(
+                        self.dmp_state.x,
+                        &reference.p,
+                        &reference.q,
+                        &p_lead,
+                        &q_lead,
+                        &self.m_sync,
+                        m_p_max * p.sync_projection_speed_ref * p.sync_projection_speed_ref,
+                    )
+                });
+                sync::xi_projection(lead, &v_err, &reference.v, p, &self.m_sync, rate)
+            }
             SyncForm::Paper => {
                 // The in-band offset term's weight: 1 with fixtures, kappa without.
                 let w_offset = if p.fixtures_enabled { 1.0 } else { self.kappa };
@@ -919,7 +970,17 @@ impl Controller {
         };
         let mut a_d = reference.a;
         if !stopped {
-            self.clock.update(xi, dt, p);
+            // The nominal twist [z; w_s] / tau_s sets the bound on the phase acceleration.
+            let zw_nom = Vector6::new(
+                self.dmp_state.z[0],
+                self.dmp_state.z[1],
+                self.dmp_state.z[2],
+                self.dmp_state.w_s[0],
+                self.dmp_state.w_s[1],
+                self.dmp_state.w_s[2],
+            ) / self.clock.tau_s;
+            let bound = sync::phase_accel_bound(&zw_nom, p);
+            self.clock.update_bounded(xi, dt, p, bound);
             let s_dot = self.clock.rate_dot();
             let zw = Vector6::new(
                 self.dmp_state.z[0],

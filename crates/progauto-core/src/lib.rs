@@ -6,6 +6,7 @@ pub mod dmp;
 pub mod error;
 pub mod params;
 pub mod passivity;
+pub mod path;
 pub mod quaternion;
 
 pub use dmp::CartesianDmp;

@@ -32,6 +32,12 @@ pub enum SyncForm {
     /// force as a lead, `sync_force_compliance`). No deadband and no `n_y`. Default (a
     /// departure from the paper, measured in `sync::xi_time_offset`).
     TimeOffset,
+    /// As [`SyncForm::TimeOffset`], with the lead found by projecting the robot's pose
+    /// onto the learned path (`path::PathTable::lead`) instead of along `v_d`:
+    /// `xi = 1 + r_x lead + g_v v~^T M v_d / (v_d^T M v_d + M_p v_ref^2)`. The same lead
+    /// on a straight path; it does not vanish where the path rests (Fig. 8). Measured in
+    /// `path` and the README.
+    Projection,
     /// (8) as printed (`n_y`, the deadband of Sec. 3), plus the relative-speed and the
     /// in-band time-offset terms of `sync::xi_with_speed`; `sync_speed_gain = 0` and
     /// `sync_offset_rate = 0` give (8) exactly.
@@ -100,6 +106,16 @@ pub struct Params {
     /// position error. 1 N along `v_d` counts as 2 mm ahead. Default 0.002 m/N, measured
     /// (`sync::xi_time_offset`); 0 turns it off.
     pub sync_force_compliance: f64,
+    /// The person's torque counted as an orientation lead, rad/(N m), with
+    /// [`SyncForm::Projection`] and fixtures only: the robot's orientation is turned by
+    /// `c_t tau_P` (a rotation vector) before it is projected onto the path. The fixture
+    /// holds the tool on the reference, so a person who turns ahead shows it as torque
+    /// (Fig. 8's pure rotation). 0 turns it off.
+    pub sync_torque_compliance: f64,
+    /// `v_ref` of the projection's penalty on the lead, m/s ([`SyncForm::Projection`]):
+    /// a lead of `t` costs as much as a position error of `v_ref t`, so where the path
+    /// moves slower than `v_ref` a small pose mismatch is not read as a time offset.
+    pub sync_projection_speed_ref: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
@@ -110,6 +126,17 @@ pub struct Params {
     /// bound). The paper's form needs 0.5/s (`sync::xi_with_speed`; with 4/s (8)
     /// diverges without fixtures).
     pub max_phase_accel: f64,
+    /// Where the reference moves slowly, the bound on `|d sigma / dt|` is relaxed so
+    /// that the reference acceleration it causes, `|v_nominal| |d sigma / dt|`, stays
+    /// within this (m/s^2, translation) and [`Params::phase_accel_ang`] (rotation):
+    /// `sigma_dot_max = clamp(min(a_lin / |v_nom|, a_ang / |omega_nom|), max_phase_accel,
+    /// MAX_PHASE_ACCEL_AT_REST)` (`sync::phase_accel_bound`). A DMP that waited at a
+    /// via point passed at rest can then start as fast as the person does. 0 (both) gives
+    /// the constant bound `max_phase_accel`. Default 0.2 m/s^2 (1/s at 0.2 m/s).
+    pub phase_accel_lin: f64,
+    /// The rotational part of the relaxed bound, rad/s^2 (see [`Params::phase_accel_lin`]).
+    /// Default 1 rad/s^2 (1/s at 1 rad/s).
+    pub phase_accel_ang: f64,
 
     // ---- virtual fixture (12)-(23) ----
     /// `r_bar`, fixture radius in position, m. Paper: 0.02.
@@ -216,13 +243,17 @@ impl Default for Params {
             deadband_orientation_rad: 5f64.to_radians(),
             sync_weights: None,
             sync_law: SyncLaw::PhaseRate,
-            sync_form: SyncForm::TimeOffset,
+            sync_form: SyncForm::Projection,
             sync_speed_gain: 1.0,
             sync_offset_rate: 10.0,
             sync_offset_rate_free: 5.0,
             sync_force_compliance: 0.002,
-            max_speedup: 2.0,
+            sync_torque_compliance: 0.3,
+            sync_projection_speed_ref: 0.06,
+            max_speedup: 1.5,
             max_phase_accel: 1.0,
+            phase_accel_lin: 0.2,
+            phase_accel_ang: 1.0,
             r_bar: 0.02,
             theta_bar: 10f64.to_radians(),
             k_vf: 0.1,
@@ -372,6 +403,34 @@ impl Params {
             "in [0, 1] (m/N)",
         )?;
         positive("max_phase_accel", self.max_phase_accel)?;
+        within(
+            "sync_torque_compliance",
+            self.sync_torque_compliance,
+            0.0,
+            10.0,
+            "in [0, 10] (rad/(N m))",
+        )?;
+        within(
+            "sync_projection_speed_ref",
+            self.sync_projection_speed_ref,
+            0.0,
+            10.0,
+            "in [0, 10] (m/s)",
+        )?;
+        within(
+            "phase_accel_lin",
+            self.phase_accel_lin,
+            0.0,
+            1e3,
+            "in [0, 1e3] (m/s^2)",
+        )?;
+        within(
+            "phase_accel_ang",
+            self.phase_accel_ang,
+            0.0,
+            1e3,
+            "in [0, 1e3] (rad/s^2)",
+        )?;
         positive("r_bar", self.r_bar)?;
         if !(self.theta_bar > 0.0 && self.theta_bar < std::f64::consts::PI) {
             return Err(Error::InvalidParameter {

@@ -93,7 +93,13 @@ impl PhaseClock {
 
     /// Advances the clock by `dt` for the synchronisation signal `xi` of (8). Sets
     /// `tau_dot` (used for the reference acceleration of this cycle) and updates `tau`.
+    /// The phase acceleration is bounded by `max_phase_accel`.
     pub fn update(&mut self, xi: f64, dt: f64, p: &Params) {
+        self.update_bounded(xi, dt, p, p.max_phase_accel);
+    }
+
+    /// As [`Self::update`] with the bound on `|d sigma / dt|` given ([`phase_accel_bound`]).
+    pub fn update_bounded(&mut self, xi: f64, dt: f64, p: &Params, accel_bound: f64) {
         match p.sync_law {
             SyncLaw::Printed => {
                 // (7) as printed, explicit Euler on tau, kept positive.
@@ -113,8 +119,7 @@ impl PhaseClock {
             SyncLaw::PhaseRate => {
                 let sigma = self.sigma();
                 let target = (xi.max(0.0) + p.delta).clamp(p.delta, p.max_speedup);
-                let rate =
-                    (p.a_tau * (target - sigma)).clamp(-p.max_phase_accel, p.max_phase_accel);
+                let rate = (p.a_tau * (target - sigma)).clamp(-accel_bound, accel_bound);
                 let next = (sigma + dt * rate).clamp(p.delta, p.max_speedup);
                 let sigma_dot = (next - sigma) / dt;
                 self.tau_dot = (self.tau_s / next - self.tau) / dt;
@@ -123,6 +128,41 @@ impl PhaseClock {
             }
         }
     }
+}
+
+/// Cap of [`phase_accel_bound`] where the reference rests, 1/s.
+pub const MAX_PHASE_ACCEL_AT_REST: f64 = 20.0;
+
+/// Bound on `|d sigma / dt|` for the nominal twist `v_nom` (the reference's twist at
+/// `sigma = 1`): `clamp(min(a_lin / |v_nom|, a_ang / |omega_nom|), max_phase_accel,
+/// MAX_PHASE_ACCEL_AT_REST)`, so that the reference acceleration a change of phase rate
+/// causes, `v_nom d sigma / dt`, stays within `a_lin` and `a_ang` (or the constant bound
+/// where that is looser). `a_lin = a_ang = 0` gives `max_phase_accel`.
+#[must_use]
+pub fn phase_accel_bound(v_nom: &Vector6<f64>, p: &Params) -> f64 {
+    if p.phase_accel_lin <= 0.0 && p.phase_accel_ang <= 0.0 {
+        return p.max_phase_accel;
+    }
+    let lin = v_nom.fixed_rows::<3>(0).norm();
+    let ang = v_nom.fixed_rows::<3>(3).norm();
+    let b_lin = if lin > 0.0 {
+        p.phase_accel_lin / lin
+    } else {
+        f64::INFINITY
+    };
+    let b_ang = if ang > 0.0 {
+        p.phase_accel_ang / ang
+    } else {
+        f64::INFINITY
+    };
+    let b = b_lin.min(b_ang);
+    if b.is_nan() {
+        return p.max_phase_accel;
+    }
+    b.clamp(
+        p.max_phase_accel,
+        MAX_PHASE_ACCEL_AT_REST.max(p.max_phase_accel),
+    )
 }
 
 /// The continuous deadband: shrinks `v` toward zero by `band` (zero inside the band).
@@ -251,7 +291,8 @@ pub const SPEED_REF_M_PER_S: f64 = 0.01;
 /// `M_p v_ref^2`, the term that keeps the normalisation by `v_d^T M v_d` bounded as the
 /// DMP pauses (`M_p` the largest position weight of `M`).
 #[inline]
-fn speed_regulariser(m: &[f64; 6]) -> f64 {
+#[must_use]
+pub fn speed_regulariser(m: &[f64; 6]) -> f64 {
     m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S
 }
 
@@ -351,6 +392,32 @@ pub fn xi_time_offset(
     }
     let reg = speed_regulariser(m);
     1.0 + (p.sync_speed_gain * num_v + rate * num_x) / (den + reg)
+}
+
+/// `xi` of [`SyncForm::Projection`](crate::params::SyncForm::Projection): the law of
+/// [`xi_time_offset`] with the lead (s of nominal time) found by projection onto the
+/// learned path ([`crate::path::PathTable::lead`]):
+///
+/// ```text
+/// xi = 1 + r_x lead + g_v v~^T M v_d / (v_d^T M v_d + M_p v_ref^2)
+/// ```
+#[must_use]
+pub fn xi_projection(
+    lead: f64,
+    v_err: &Vector6<f64>,
+    v_d: &Vector6<f64>,
+    p: &Params,
+    m: &[f64; 6],
+    rate: f64,
+) -> f64 {
+    let mut num_v = 0.0;
+    let mut den = 0.0;
+    for k in 0..6 {
+        let mv = m[k] * v_d[k];
+        num_v += v_err[k] * mv;
+        den += v_d[k] * mv;
+    }
+    1.0 + rate * lead + p.sync_speed_gain * num_v / (den + speed_regulariser(m))
 }
 
 #[cfg(test)]
@@ -535,5 +602,56 @@ mod tests {
             xi_time_offset(&zero, &zero, &v_d, &push, &p, &m, 10.0, 0.0),
             1.0
         );
+    }
+
+    #[test]
+    fn phase_accel_bound_relaxes_only_where_the_reference_moves_slowly() {
+        let p = Params::default();
+        // At 0.3 m/s the translational limit (0.2 m/s^2) asks for less than the constant
+        // bound: the constant bound holds.
+        let fast_lin = Vector6::new(0.3, 0.0, 0.0, 0.0, 0.0, 0.0);
+        assert_eq!(phase_accel_bound(&fast_lin, &p), p.max_phase_accel);
+        // At 2 cm/s: 0.2 / 0.02 = 10/s, so that v_nom * sigma_dot stays at 0.2 m/s^2.
+        let slow = Vector6::new(0.0, 0.02, 0.0, 0.0, 0.0, 0.0);
+        assert!((phase_accel_bound(&slow, &p) - 10.0).abs() < 1e-12);
+        // The tighter of the two parts counts: turning at 0.5 rad/s allows 2/s.
+        let turning = Vector6::new(0.0, 0.02, 0.0, 0.0, 0.0, 0.5);
+        assert!((phase_accel_bound(&turning, &p) - 2.0).abs() < 1e-12);
+        // At rest the cap; with both limits 0 the constant bound everywhere.
+        assert_eq!(
+            phase_accel_bound(&Vector6::zeros(), &p),
+            MAX_PHASE_ACCEL_AT_REST
+        );
+        let mut off = p.clone();
+        off.phase_accel_lin = 0.0;
+        off.phase_accel_ang = 0.0;
+        assert_eq!(
+            phase_accel_bound(&Vector6::zeros(), &off),
+            p.max_phase_accel
+        );
+        // The clock honours a bound passed to it.
+        let mut c = PhaseClock::new(4.0);
+        c.update_bounded(1e6, 1e-3, &p, 10.0);
+        assert!(
+            (c.rate_dot() * c.tau_s - 10.0).abs() < 1e-9,
+            "{}",
+            c.rate_dot() * c.tau_s
+        );
+    }
+
+    #[test]
+    fn projection_form_is_the_time_offset_form_with_the_lead_given() {
+        let p = Params::default();
+        let m = p.m6();
+        let zero = Vector6::zeros();
+        let v_d = Vector6::new(0.2, 0.0, 0.0, 0.0, 0.0, 0.0);
+        // A lead of 20 ms at r_x = 10/s: 20 % faster; the relative-speed term as in
+        // xi_time_offset.
+        assert!((xi_projection(0.02, &zero, &v_d, &p, &m, 10.0) - 1.2).abs() < 1e-12);
+        let v_err = Vector6::new(0.02, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let a = xi_projection(0.0, &v_err, &v_d, &p, &m, 10.0);
+        let b = xi_time_offset(&zero, &v_err, &v_d, &zero, &p, &m, 10.0, 0.0);
+        assert!((a - b).abs() < 1e-12 && a > 1.05, "{a} {b}");
+        assert!(xi_projection(-0.05, &zero, &v_d, &p, &m, 10.0) < 1.0);
     }
 }

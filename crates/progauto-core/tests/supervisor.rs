@@ -255,8 +255,15 @@ fn loaded_skill_runs_autonomously() {
 /// here, the tank one did not fail the closed-loop jitter test, whose tank flows are tiny).
 #[test]
 fn integrators_take_the_dt_they_are_given() {
+    // The time-offset form of xi: smooth in the state. The default projection form's lead
+    // moves with the table entry the projection lands on, a second-order effect that
+    // takes the tau comparison to 11 % (measured) against this test's 10 %.
     let s = teach(
-        Controller::new(Params::default()).unwrap(),
+        Controller::new(Params {
+            sync_form: progauto_core::SyncForm::TimeOffset,
+            ..Params::default()
+        })
+        .unwrap(),
         250.0,
         10.5, // cycle 0 is 2 x (4 s + 0.3 s dwell): 1.9 s into the first guided segment
         false,

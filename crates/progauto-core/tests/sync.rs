@@ -225,3 +225,78 @@ fn the_force_lead_uses_the_tared_wrench() {
         "the untared load is a lead (the test must see the force term)"
     );
 }
+
+/// Fig. 8's situation, kinematically: a reach that ends at rest, then a pure rotation of
+/// 1 rad. The person arrives later (3.6 s instead of 3) and rests 5 mm short of the
+/// learned rest point, waits 0.5 s, then turns the tool over 2 s. Returns the largest
+/// orientation error (rad) over the turn and 1 s after it.
+fn rest_then_turn(params: Params) -> f64 {
+    use progauto_core::quaternion::{self as quat, Quat};
+    let turn = |u: f64| {
+        let a = 1.0 * mj(u);
+        Quat::new((a / 2.0).cos(), 0.0, 0.0, (a / 2.0).sin())
+    };
+    let p0 = nalgebra::Vector3::new(0.5, 0.0, 0.4);
+    let (mut t, mut p, mut q) = (Vec::new(), Vec::new(), Vec::new());
+    for k in 0..=5000 {
+        let tk = k as f64 * 1e-3;
+        t.push(tk);
+        p.push(p0 + nalgebra::Vector3::new(0.3 * mj(tk / 3.0), 0.0, 0.0));
+        q.push(turn((tk - 3.0) / 2.0));
+    }
+    let dmp = CartesianDmp::fit(&params, &t, &p, &q).unwrap();
+    let mut c = Controller::new(params).unwrap();
+    c.load_skill(Skill {
+        format_version: SKILL_FORMAT_VERSION,
+        gripper_closed_at_start: false,
+        segments: vec![SkillSegment {
+            dmp: Some(dmp),
+            gripper_closed_at_end: false,
+        }],
+    })
+    .unwrap();
+    let pose = |t: f64| {
+        let reach = 0.295 * mj(t / 3.6);
+        (
+            p0 + nalgebra::Vector3::new(reach, 0.0, 0.0),
+            turn((t - 4.1) / 2.0),
+        )
+    };
+    let body = Body::new(pose(0.0).0, pose(0.0).1);
+    c.step(1e-3, &body.measurement(Vector6::zeros())).unwrap();
+    c.start_teaching(1, false).unwrap();
+    let mut worst: f64 = 0.0;
+    for k in 0..7100 {
+        let tk = k as f64 * 1e-3;
+        let (pk, qk) = pose(tk);
+        let (pb, qb) = pose(tk + 1e-3);
+        let mut body = Body::new(pk, qk);
+        let w = quat::log_shortest(&quat::mul(&qb, &quat::conj(&qk))) * (2.0 / 1e-3);
+        let v = (pb - pk) / 1e-3;
+        body.v = Vector6::new(v[0], v[1], v[2], w[0], w[1], w[2]);
+        let o = *c.step(1e-3, &body.measurement(Vector6::zeros())).unwrap();
+        if tk >= 4.1 {
+            worst = worst.max(quat::angle_between(&qk, &o.q_d));
+        }
+    }
+    worst
+}
+
+#[test]
+fn after_a_rest_the_projected_lead_follows_a_pure_rotation() {
+    // Along v_d (the default form) the DMP, paused at the end of the reach where v_d
+    // points along the reach, sees none of the turn: it stays behind by most of 1 rad.
+    // Projected onto the learned path the turn is a lead and the DMP follows it.
+    let time_offset = rest_then_turn(Params {
+        sync_form: progauto_core::SyncForm::TimeOffset,
+        ..Params::default()
+    });
+    let projection = rest_then_turn(Params::default());
+    // Measured: 0.90 rad along v_d, 0.39 rad projected (the lead is seen once the turn
+    // outweighs the 5 mm offset, about 0.1 rad, and the DMP catches up at sigma_max = 2).
+    assert!(time_offset > 0.8, "time offset form: {time_offset} rad");
+    assert!(
+        projection < 0.5 * time_offset,
+        "projection: {projection} rad"
+    );
+}

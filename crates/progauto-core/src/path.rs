@@ -1,0 +1,336 @@
+//! The learned path as a table of the DMP's nominal rollout, and the lead of the robot
+//! along it found by projection (the lead of [`SyncForm::Projection`]).
+//!
+//! ```text
+//! lead = argmin_t  (x(t) - x_r)^T M (x(t) - x_r) + M_p v_ref^2 (t - t_now)^2 - t_now
+//! ```
+//!
+//! `x(t)` is the DMP's pose at nominal time `t` (`t = -tau_s ln(x) / alpha_x` for the
+//! phase `x`), `x_r` the robot's pose, the difference taken as in (9)-(11) (position, and
+//! the vector part of the orientation error), `t_now` the nominal time of the current
+//! phase. The search runs over a window of the table around `t_now`.
+//!
+//! # Why
+//!
+//! Every form of (8) measures the lead as `x~^T M v_d`: along the reference velocity at
+//! the current phase. Where the demonstration passes a via point at rest, `v_d` vanishes
+//! and with it the lead, whatever the person does. Fig. 8's task (a translation, a rest,
+//! a pure rotation) shows the consequence: the DMP pauses at the rest (it was ahead and
+//! waited for the person), `v_d` there points along the translation that just ended, the
+//! person turns the tool by up to 60 deg, and the reference sees no lead in that
+//! rotation until the next translation (measured, `benches/param_study.py
+//! sync-comparison`: RMS orientation errors of 0.3-0.4 rad, no autonomy). The projection
+//! looks at the path ahead, so the rotation that follows the rest counts as a lead as soon
+//! as the person starts it.
+//!
+//! For a straight path at speed `v` the minimiser is `t_now + x~^T M v / (v^T M v + M_p
+//! v_ref^2)`: the projection is the time-offset lead of [`crate::sync::xi_time_offset`],
+//! extended to curved paths and rests, with the same regulariser (here a penalty on the
+//! lead that also keeps the minimiser unique where the path rests).
+//!
+//! # The DMP path is a function of the phase alone
+//!
+//! With `dt' = s dt` (nominal time) the transformation systems (1)-(4) read the same for
+//! any phase-rate profile `s(t)`: the reference passes the same poses at the same phase,
+//! however the synchroniser speeds it up or slows it down. So one rollout at `tau = tau_s`
+//! when the DMP is installed describes the path for the whole segment. The DMP of a
+//! segment starts at the robot's pose, not the demonstration's; the table is rolled out
+//! from the demonstration's start, and the difference (which the DMP's spring-damper
+//! removes over the first part of the segment) is taken out by comparing the robot with
+//! the table shifted by `reference(now) - table(t_now)`: with the robot on the reference
+//! the lead is 0 exactly (up to the table's interpolation).
+//!
+//! # Cost
+//!
+//! The table holds one pose per [`PATH_TABLE_STEP_S`] of nominal time; the window spans
+//! [`LEAD_WINDOW_BACK_S`] behind and [`LEAD_WINDOW_AHEAD_S`] ahead, 126 entries, about
+//! 30 floating-point operations each, once per control cycle. The rollout runs at the
+//! fit (outside the 1 kHz step), at 1 ms steps.
+
+use nalgebra::Vector3;
+
+use crate::dmp::CartesianDmp;
+use crate::quaternion::{self as quat, Quat};
+
+/// Nominal time between two entries of the table, s.
+pub const PATH_TABLE_STEP_S: f64 = 0.02;
+/// Step of the rollout that fills the table, s (the demonstrations' own step).
+pub const ROLLOUT_STEP_S: f64 = 0.001;
+/// How far behind the current phase the lead is searched, s (nominal time).
+pub const LEAD_WINDOW_BACK_S: f64 = 1.0;
+/// How far ahead of the current phase the lead is searched, s (nominal time).
+pub const LEAD_WINDOW_AHEAD_S: f64 = 1.5;
+
+/// The DMP's nominal rollout, one pose per [`PATH_TABLE_STEP_S`].
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct PathTable {
+    /// Positions, m.
+    pub p: Vec<Vector3<f64>>,
+    /// Orientations (unit quaternions, continuous sign).
+    pub q: Vec<Quat>,
+    /// `tau_s` of the DMP, s.
+    pub tau_s: f64,
+    /// `alpha_x` of the DMP.
+    pub alpha_x: f64,
+}
+
+impl PathTable {
+    /// Rolls `dmp` out from its demonstration's start at `tau = tau_s` over
+    /// `tau_s (1 + TAIL)` plus the gate (where it rests on its goal) and keeps one pose per
+    /// [`PATH_TABLE_STEP_S`]. Allocates; call it when a DMP is installed, not in the step.
+    #[must_use]
+    pub fn from_dmp(dmp: &CartesianDmp) -> Self {
+        let tau_s = dmp.tau_s;
+        let span = tau_s * (1.0 + crate::dmp::TAIL + crate::dmp::GATE_WIDTH);
+        let every = (PATH_TABLE_STEP_S / ROLLOUT_STEP_S).round().max(1.0) as usize;
+        let dt = PATH_TABLE_STEP_S / every as f64;
+        let n = (span / PATH_TABLE_STEP_S).ceil().max(1.0) as usize + 1;
+        let mut p = Vec::with_capacity(n);
+        let mut q = Vec::with_capacity(n);
+        let mut st = dmp.start_state(
+            Vector3::from(dmp.start_p),
+            quat::positive(&Quat::from(dmp.start_q)),
+        );
+        let s = 1.0 / tau_s;
+        p.push(st.p);
+        q.push(st.q);
+        for _ in 1..n {
+            for _ in 0..every {
+                let _ = dmp.step(&mut st, dt, s, 0.0);
+            }
+            p.push(st.p);
+            // Keep the sign continuous (the exponential map does; this guards the table).
+            let last = q[q.len() - 1];
+            q.push(if st.q.dot(&last) < 0.0 { -st.q } else { st.q });
+        }
+        Self {
+            p,
+            q,
+            tau_s,
+            alpha_x: dmp.alpha_x,
+        }
+    }
+
+    /// Nominal time of the phase `x`: `-tau_s ln(x) / alpha_x`, s.
+    #[inline]
+    #[must_use]
+    pub fn nominal_time(&self, x: f64) -> f64 {
+        -self.tau_s * x.max(1e-300).ln() / self.alpha_x
+    }
+
+    /// Table pose at nominal time `t` (linear interpolation, normalised), clamped to the
+    /// table.
+    #[must_use]
+    pub fn pose_at(&self, t: f64) -> (Vector3<f64>, Quat) {
+        let n = self.p.len();
+        if n == 0 {
+            return (Vector3::zeros(), quat::identity());
+        }
+        let u = (t / PATH_TABLE_STEP_S).clamp(0.0, (n - 1) as f64);
+        let i = (u.floor() as usize).min(n - 1);
+        let j = (i + 1).min(n - 1);
+        let w = u - i as f64;
+        let p = self.p[i] * (1.0 - w) + self.p[j] * w;
+        let q = self.q[i] * (1.0 - w) + self.q[j] * w;
+        let nq = q.norm();
+        (p, if nq > 0.0 { q / nq } else { self.q[i] })
+    }
+
+    /// The robot's lead along the path, s of nominal time (positive: ahead), for the
+    /// current phase `x`, the current reference pose `(p_ref, q_ref)` and the robot's
+    /// pose `(p, q)`; `m` is the diagonal of `M`, `reg` the penalty `M_p v_ref^2` per s^2.
+    /// Allocation-free; 0 for an empty table.
+    #[allow(clippy::too_many_arguments)]
+    #[must_use]
+    pub fn lead(
+        &self,
+        x: f64,
+        p_ref: &Vector3<f64>,
+        q_ref: &Quat,
+        p: &Vector3<f64>,
+        q: &Quat,
+        m: &[f64; 6],
+        reg: f64,
+    ) -> f64 {
+        let n = self.p.len();
+        if n < 3 {
+            return 0.0;
+        }
+        // Past the table's end the path rests on its goal: times beyond it are all the
+        // same pose, so the lead is measured from the end (else a phase that has run past
+        // it reads as the robot lagging, and a DMP waiting for the robot would never end).
+        let t_end = (n - 1) as f64 * PATH_TABLE_STEP_S;
+        let t_now = self.nominal_time(x).min(t_end);
+        // The robot shifted by the table's offset from the reference at t_now.
+        let (p_tab, q_tab) = self.pose_at(t_now);
+        let p_r = p - (p_ref - p_tab);
+        // q_ref = dq * q_tab  =>  the robot in the table's frame is dq^-1 * q.
+        let dq = quat::mul(q_ref, &quat::conj(&q_tab));
+        let q_r = quat::mul(&quat::conj(&dq), q);
+        let h = PATH_TABLE_STEP_S;
+        let t_clamped = t_now.max(0.0);
+        let lo = ((t_clamped - LEAD_WINDOW_BACK_S) / h).floor().max(0.0) as usize;
+        let hi = (((t_clamped + LEAD_WINDOW_AHEAD_S) / h).ceil() as usize).min(n - 1);
+        let cost = |i: usize| -> f64 {
+            let dp = p_r - self.p[i];
+            // Vector part of q_r * q_i^-1, the error of (10)-(11) (sign-free: squared).
+            let qi = &self.q[i];
+            let e = Vector3::new(
+                -q_r[0] * qi[1] + qi[0] * q_r[1] - (q_r[2] * qi[3] - q_r[3] * qi[2]),
+                -q_r[0] * qi[2] + qi[0] * q_r[2] - (q_r[3] * qi[1] - q_r[1] * qi[3]),
+                -q_r[0] * qi[3] + qi[0] * q_r[3] - (q_r[1] * qi[2] - q_r[2] * qi[1]),
+            );
+            let dt = i as f64 * h - t_now;
+            m[0] * dp[0] * dp[0]
+                + m[1] * dp[1] * dp[1]
+                + m[2] * dp[2] * dp[2]
+                + m[3] * e[0] * e[0]
+                + m[4] * e[1] * e[1]
+                + m[5] * e[2] * e[2]
+                + reg * dt * dt
+        };
+        let mut best = lo;
+        let mut best_c = f64::INFINITY;
+        for i in lo..=hi {
+            let c = cost(i);
+            if c < best_c {
+                best_c = c;
+                best = i;
+            }
+        }
+        // Parabola through the best entry and its neighbours.
+        let mut t_best = best as f64 * h;
+        if best > 0 && best < n - 1 {
+            let (c0, c1, c2) = (cost(best - 1), best_c, cost(best + 1));
+            let curv = c0 - 2.0 * c1 + c2;
+            if curv > 0.0 {
+                t_best += h * (0.5 * (c0 - c2) / curv).clamp(-0.5, 0.5);
+            }
+        }
+        let lead = t_best - t_now;
+        if lead.is_finite() {
+            lead
+        } else {
+            0.0
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+
+    /// 3 s straight reach at rest-to-rest minimum jerk, 0.3 m along x, then a 2 s pure
+    /// rotation of 1 rad about z (the path rests in between), at 1 kHz.
+    fn reach_then_turn() -> (Vec<f64>, Vec<Vector3<f64>>, Vec<Quat>) {
+        let mj = |s: f64| {
+            let s = s.clamp(0.0, 1.0);
+            10.0 * s.powi(3) - 15.0 * s.powi(4) + 6.0 * s.powi(5)
+        };
+        let n = 5001;
+        let mut t = Vec::with_capacity(n);
+        let mut p = Vec::with_capacity(n);
+        let mut q = Vec::with_capacity(n);
+        for k in 0..n {
+            let tk = k as f64 * 1e-3;
+            t.push(tk);
+            p.push(Vector3::new(0.5 + 0.3 * mj(tk / 3.0), 0.0, 0.4));
+            let a = 1.0 * mj((tk - 3.0) / 2.0);
+            q.push(Quat::new((a / 2.0).cos(), 0.0, 0.0, (a / 2.0).sin()));
+        }
+        (t, p, q)
+    }
+
+    fn fitted() -> (CartesianDmp, PathTable) {
+        let (t, p, q) = reach_then_turn();
+        let mut prm = Params::default();
+        prm.n_kernels = 50;
+        let dmp = CartesianDmp::fit(&prm, &t, &p, &q).unwrap();
+        let table = PathTable::from_dmp(&dmp);
+        (dmp, table)
+    }
+
+    #[test]
+    fn table_follows_the_dmp_at_any_phase_rate() {
+        // The reference driven at a varying phase rate passes the table's poses at the
+        // same phase (the path is a function of the phase alone).
+        let (dmp, table) = fitted();
+        let mut st = dmp.start_state(Vector3::from(dmp.start_p), Quat::from(dmp.start_q));
+        let mut worst_p: f64 = 0.0;
+        let mut worst_q: f64 = 0.0;
+        for k in 0..8000 {
+            let sigma = 1.0 + 0.5 * (k as f64 * 1e-3 * 2.0).sin();
+            let _ = dmp.step(&mut st, 1e-3, sigma / dmp.tau_s, 0.0);
+            let (pt, qt) = table.pose_at(table.nominal_time(st.x));
+            worst_p = worst_p.max((pt - st.p).norm());
+            worst_q = worst_q.max(quat::angle_between(&qt, &st.q));
+        }
+        assert!(worst_p < 2e-4, "position {worst_p}");
+        assert!(worst_q < 2e-3, "orientation {worst_q}");
+    }
+
+    #[test]
+    fn lead_is_zero_on_the_reference_and_matches_the_linear_form_along_a_straight_path() {
+        let (_, table) = fitted();
+        let m = Params::default().m6();
+        let reg = m[0] * 1e-4;
+        // Mid-reach (1.5 s): speed 1.875 * 0.3 / 3 = 0.1875 m/s along x.
+        let x = (-1.5 / table.tau_s * table.alpha_x).exp();
+        let (pr, qr) = table.pose_at(1.5);
+        let on = table.lead(x, &pr, &qr, &pr, &qr, &m, reg);
+        assert!(on.abs() < 1e-4, "{on}");
+        // 3 mm ahead: 16 ms by the linear form.
+        let v = 0.1875;
+        let ahead = pr + Vector3::new(0.003, 0.0, 0.0);
+        let lin = 0.003 * m[0] * v / (m[0] * v * v + reg);
+        let got = table.lead(x, &pr, &qr, &ahead, &qr, &m, reg);
+        assert!((got - lin).abs() < 0.1 * lin, "{got} vs {lin}");
+        let behind = pr - Vector3::new(0.003, 0.0, 0.0);
+        assert!(table.lead(x, &pr, &qr, &behind, &qr, &m, reg) < -0.5 * lin);
+        // Across the path: no lead.
+        let across = pr + Vector3::new(0.0, 0.01, 0.0);
+        assert!(table.lead(x, &pr, &qr, &across, &qr, &m, reg).abs() < 1e-3);
+        // An offset of the reference from the table (the DMP started elsewhere) cancels.
+        let off = Vector3::new(0.0, 0.004, -0.002);
+        let on_off = table.lead(x, &(pr + off), &qr, &(pr + off), &qr, &m, reg);
+        assert!(on_off.abs() < 1e-4, "{on_off}");
+    }
+
+    #[test]
+    fn past_the_tables_end_the_robot_on_the_goal_does_not_lag() {
+        // The phase runs on past tau_s (1 + TAIL + GATE_WIDTH): the robot at the reference
+        // (the goal) has lead 0, so the synchroniser does not pause the DMP there.
+        let (_, table) = fitted();
+        let m = Params::default().m6();
+        let end = (table.p.len() - 1) as f64 * PATH_TABLE_STEP_S;
+        for over in [0.0, 0.1, 1.0, 10.0] {
+            let x = (-(end + over) / table.tau_s * table.alpha_x).exp();
+            let (pg, qg) = table.pose_at(end + over);
+            let lead = table.lead(x, &pg, &qg, &pg, &qg, &m, m[0] * 0.0036);
+            assert!(lead.abs() < 1e-3, "{over} s past the end: lead {lead}");
+        }
+    }
+
+    #[test]
+    fn a_rotation_after_a_rest_counts_as_a_lead() {
+        // The reference rests at the end of the reach (3 s); the person has started the
+        // turn (0.2 rad). The linear form sees nothing: v_d is 0 there. The projection
+        // finds the turn ahead.
+        let (_, table) = fitted();
+        let m = Params::default().m6();
+        let reg = m[0] * 1e-4;
+        let x = (-3.0 / table.tau_s * table.alpha_x).exp();
+        let (pr, qr) = table.pose_at(3.0);
+        let turned = quat::mul(&Quat::new(0.1f64.cos(), 0.0, 0.0, 0.1f64.sin()), &qr);
+        let lead = table.lead(x, &pr, &qr, &pr, &turned, &m, reg);
+        // 0.2 rad of the minimum-jerk turn of 1 rad in 2 s is reached after about 0.6 s.
+        assert!(lead > 0.4 && lead < 0.9, "{lead}");
+        // Turned the other way: not ahead.
+        let back = quat::mul(&Quat::new(0.1f64.cos(), 0.0, 0.0, -0.1f64.sin()), &qr);
+        assert!(table.lead(x, &pr, &qr, &pr, &back, &m, reg) < 0.05);
+        // With the orientation weights at 0 (position-only synchronisation) it is not seen.
+        let m_pos = [m[0], m[1], m[2], 0.0, 0.0, 0.0];
+        assert!(table.lead(x, &pr, &qr, &pr, &turned, &m_pos, reg).abs() < 0.05);
+    }
+}
