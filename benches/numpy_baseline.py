@@ -328,6 +328,9 @@ class NumpyGuidedController:
         P = self.P
         if P.phase_accel_lin <= 0.0 and P.phase_accel_ang <= 0.0:
             return P.max_phase_accel
+        u = -math.log(max(self.x, 1e-300)) / self.alpha_x
+        if not 0.15 <= u <= 0.85:  # relaxed inside the segment only (sync.rs RELAXED_SPAN)
+            return P.max_phase_accel
         lin = float(np.linalg.norm(self.z)) / self.tau_s
         ang = float(np.linalg.norm(self.w_s)) / self.tau_s
         b = min(P.phase_accel_lin / lin if lin > 0.0 else math.inf, P.phase_accel_ang / ang if ang > 0.0 else math.inf)

@@ -446,6 +446,8 @@ CORE_WHAT = {
     "dmp/forcing": "forcing term (11 kernels in the window)",
     "dmp/reference": "reference() (brackets + forcing)",
     "dmp/advance_with": "integrator step",
+    "dmp/path_table": "path table of the projection form (rollout at fit, outside the step)",
+    "dmp/path_lead": "projected lead (126 table entries; in every step of the default form)",
     "damping/damping_arm_lambda": "impedance::damping, coupled Lambda_x (the recomputation)",
     "damping/damping_diag_lambda": "the same, diagonal Lambda_x",
     "taskspace/task_space_7": "task_space::<7> (Lambda_x, C_x, J_bar)",

@@ -45,7 +45,10 @@ Behaviour
   angular velocity (``yield_rate_ref_rad_per_s``). The hand target velocity is the
   intended velocity plus ``P dy/dt``. An operator that also yielded along the path would
   just follow the robot's timing and the DMP's synchronisation would never be exercised
-  (DESIGN.md, "Simulated operator"): this fast yield stays across the path only.
+  (DESIGN.md, "Simulated operator"): this fast yield stays across the path only. At a
+  via point passed at rest inside a segment (``Segment.stop_at_via``, Fig. 8's task)
+  there is no "along": the person yields in every direction there, and while turning in
+  place (``rest_yield``), and holds only the segment's end.
 * **Pace adaptation** (slow, along the path; ``pace_*`` parameters). The person's
   progress along the intended trajectory runs at a pace ``r``: the trajectory is
   evaluated at the path time ``s`` with ``ds/dt = r`` (``s`` in the path's own time
@@ -72,8 +75,9 @@ Behaviour
   pace could never hand the lead over, whereas in the paper the person follows the robot's
   pace as kappa rises (with ``timing_std = 0`` the simulation reached autonomy). That was
   with the paper's synchronisation (8); the controller's default synchronisation (a
-  time-offset law, ``Params.sync_form = "time_offset"``, which also counts the person's
-  force as a lead with fixtures) now removes such offsets, and the nominal person hands
+  time-offset law with the lead projected onto the learned path,
+  ``Params.sync_form = "projection"``, which also counts the person's force and torque
+  as leads with fixtures) now removes such offsets, and the nominal person hands
   over without adapting their pace (README, Results). The adaptation is slow (1 s against the 0.2 s yield) so that over short time scales the
   person still keeps their own timing and synchronisation is exercised. With
   ``pace_force_N=None`` (the default; see its documentation for why) or ``math.inf``,

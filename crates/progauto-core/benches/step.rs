@@ -333,6 +333,31 @@ fn bench_dmp(c: &mut Criterion) {
             s2
         })
     });
+    // The projection form's path table (built when a DMP is installed, outside the step)
+    // and its lead (in every step), at mid-segment 3 mm ahead and turned by 0.05 rad.
+    g.bench_function("path_table", |b| {
+        b.iter(|| progauto_core::path::PathTable::from_dmp(black_box(&dmp)))
+    });
+    let table = progauto_core::path::PathTable::from_dmp(&dmp);
+    let m = p.sync_m();
+    let robot_p = st.p + nalgebra::Vector3::new(0.003, 0.0, 0.0);
+    let robot_q = progauto_core::quaternion::mul(
+        &progauto_core::quaternion::exp(&nalgebra::Vector3::new(0.0, 0.0, 0.025)),
+        &st.q,
+    );
+    g.bench_function("path_lead", |b| {
+        b.iter(|| {
+            table.lead(
+                black_box(st.x),
+                &st.p,
+                &st.q,
+                black_box(&robot_p),
+                &robot_q,
+                &m,
+                18.0,
+            )
+        })
+    });
     g.finish();
 }
 

@@ -753,7 +753,7 @@ impl Controller {
     /// the step).
     fn set_path(&mut self, segment: usize, dmp: &CartesianDmp) {
         if self.params.sync_form == SyncForm::Projection && segment < self.paths.len() {
-            self.paths[segment] = PathTable::from_dmp(dmp);
+            self.paths[segment].refill(dmp);
         }
     }
 
@@ -979,7 +979,13 @@ impl Controller {
                 self.dmp_state.w_s[1],
                 self.dmp_state.w_s[2],
             ) / self.clock.tau_s;
-            let bound = sync::phase_accel_bound(&zw_nom, p);
+            // Relaxed only inside the segment (interior rests), not at its start or end.
+            let u = -self.dmp_state.x.max(1e-300).ln() / p.alpha_x;
+            let bound = if (sync::RELAXED_SPAN.0..=sync::RELAXED_SPAN.1).contains(&u) {
+                sync::phase_accel_bound(&zw_nom, p)
+            } else {
+                p.max_phase_accel
+            };
             self.clock.update_bounded(xi, dt, p, bound);
             let s_dot = self.clock.rate_dot();
             let zw = Vector6::new(

@@ -29,14 +29,17 @@ pub enum SyncForm {
     /// `xi = 1 + (r_x x~^T M v_d + g_v v~^T M v_d) / (v_d^T M v_d + M_p v_ref^2)`, with
     /// `r_x` = `sync_offset_rate` (fixtures on) or `sync_offset_rate_free` (off),
     /// `g_v` = `sync_speed_gain`, and with fixtures `x~` plus `c_f F_P` (the person's
-    /// force as a lead, `sync_force_compliance`). No deadband and no `n_y`. Default (a
-    /// departure from the paper, measured in `sync::xi_time_offset`).
+    /// force as a lead, `sync_force_compliance`). No deadband and no `n_y`. A departure
+    /// from the paper, measured in `sync::xi_time_offset`; the default until the
+    /// projection below (`sync_form = "time_offset"`).
     TimeOffset,
     /// As [`SyncForm::TimeOffset`], with the lead found by projecting the robot's pose
     /// onto the learned path (`path::PathTable::lead`) instead of along `v_d`:
     /// `xi = 1 + r_x lead + g_v v~^T M v_d / (v_d^T M v_d + M_p v_ref^2)`. The same lead
-    /// on a straight path; it does not vanish where the path rests (Fig. 8). Measured in
-    /// `path` and the README.
+    /// on a straight path; it does not vanish where the path rests (Fig. 8). With
+    /// fixtures the person's force and torque count as leads (`sync_force_compliance`,
+    /// `sync_torque_compliance`). Default (a departure from the paper, measured in
+    /// `path` and the README, Results: the same pick-and-place figures, Fig. 8's hand-over).
     Projection,
     /// (8) as printed (`n_y`, the deadband of Sec. 3), plus the relative-speed and the
     /// in-band time-offset terms of `sync::xi_with_speed`; `sync_speed_gain = 0` and
@@ -81,27 +84,31 @@ pub struct Params {
     pub sync_weights: Option<[f64; 6]>,
     /// Integration of (7): see [`SyncLaw`].
     pub sync_law: SyncLaw,
-    /// Form of `xi` in (8): see [`SyncForm`]. Parameter files written before this field
-    /// existed load with the default (`time_offset`, and `max_phase_accel` 1/s); give
-    /// `sync_form = "paper"` and `max_phase_accel = 0.5` to reproduce runs made with them.
+    /// Form of `xi` in (8): see [`SyncForm`]. Parameter files load missing fields with
+    /// today's defaults (`projection`, `max_speedup` 1.5, the relaxed phase-acceleration
+    /// bound). To reproduce runs made before: `sync_form = "time_offset"`,
+    /// `max_speedup = 2`, `phase_accel_lin = phase_accel_ang = 0` (the previous
+    /// defaults); before those, `sync_form = "paper"` and `max_phase_accel = 0.5`.
     pub sync_form: SyncForm,
     /// Gain `g_v` of the relative-speed term of `xi` (see `sync::xi_time_offset` and
     /// `sync::xi_with_speed`), dimensionless. Default 1. With [`SyncForm::Paper`] and
     /// `sync_offset_rate = 0`, 0 gives the paper's (8) exactly.
     pub sync_speed_gain: f64,
     /// Rate `r_x` (1/s) of the time-offset term, with fixtures: the time by which the
-    /// robot is ahead of the reference along it (`x~^T M v_d / v_d^T M v_d`) is removed
-    /// with time constant `1/r_x`. [`SyncForm::TimeOffset`]: the whole error;
+    /// robot is ahead of the reference along it (`x~^T M v_d / v_d^T M v_d`, or the
+    /// projected lead) is removed with time constant `1/r_x`. [`SyncForm::Projection`]
+    /// and [`SyncForm::TimeOffset`]: the whole error;
     /// [`SyncForm::Paper`]: the part inside the deadband only (beyond it (8) acts), and
     /// this rate also without fixtures, weighted by kappa. 0 turns the term off. Default
     /// 10/s (0.1 s), measured (`sync::xi_time_offset`).
     pub sync_offset_rate: f64,
-    /// `r_x` (1/s) without fixtures, [`SyncForm::TimeOffset`] only. Default 5/s,
+    /// `r_x` (1/s) without fixtures, [`SyncForm::Projection`] and
+    /// [`SyncForm::TimeOffset`]. Default 5/s,
     /// measured (`sync::xi_time_offset`): without the fixture's pull the error the law
     /// sees is larger, and 10/s saturates the phase-acceleration bound.
     pub sync_offset_rate_free: f64,
     /// Compliance `c_f` (m/N) by which the person's force counts as a position lead in
-    /// [`SyncForm::TimeOffset`], with fixtures only: the fixture holds the robot near the
+    /// [`SyncForm::Projection`] and [`SyncForm::TimeOffset`], with fixtures only: the fixture holds the robot near the
     /// reference, so a person who leads along the path shows it as force rather than as
     /// position error. 1 N along `v_d` counts as 2 mm ahead. Default 0.002 m/N, measured
     /// (`sync::xi_time_offset`); 0 turns it off.
@@ -110,13 +117,25 @@ pub struct Params {
     /// [`SyncForm::Projection`] and fixtures only: the robot's orientation is turned by
     /// `c_t tau_P` (a rotation vector) before it is projected onto the path. The fixture
     /// holds the tool on the reference, so a person who turns ahead shows it as torque
-    /// (Fig. 8's pure rotation). 0 turns it off.
+    /// (Fig. 8's pure rotation). Default 0.3 rad/(N m) (about the inverse of the nominal
+    /// grip's 3 N m/rad); measured on Fig. 8's task (nominal person, seeds 0-3, 70 s,
+    /// with `max_speedup` 2 and `sync_projection_speed_ref` 0.01): 0.1 reached autonomy
+    /// on 1 of 4 seeds, 0.3 on 2. 0 turns it off.
     pub sync_torque_compliance: f64,
     /// `v_ref` of the projection's penalty on the lead, m/s ([`SyncForm::Projection`]):
     /// a lead of `t` costs as much as a position error of `v_ref t`, so where the path
     /// moves slower than `v_ref` a small pose mismatch is not read as a time offset.
+    /// Default 0.06 m/s: with 0.01 (the time-offset form's `v_ref`) a person resting a
+    /// few millimetres short of the learned rest point paused the DMP there for up to a
+    /// second (Fig. 8, nominal person, seeds 0-3, `sync_torque_compliance` 0.3,
+    /// `max_speedup` 2: autonomy on 2 of 4 seeds with 0.01, 3 with 0.03 and with 0.06;
+    /// feedforward peaks of 62 and 72 N on the fourth, which `max_speedup` 1.5 removes).
     pub sync_projection_speed_ref: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
+    /// Default 1.5: the reference's own acceleration scales with `sigma^2`, and with 2 a
+    /// DMP catching up through Fig. 8's turn asked for up to 16 N m of feedforward
+    /// (measured, nominal person, seeds 0-3: peak 0.6-16 N m with 2, 0.6-1.9 N m with
+    /// 1.5, autonomy on 3 of 4 seeds either way). Was 2.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
     /// `1/max_phase_accel` s, so the reference decelerates at most about
@@ -133,6 +152,10 @@ pub struct Params {
     /// MAX_PHASE_ACCEL_AT_REST)` (`sync::phase_accel_bound`). A DMP that waited at a
     /// via point passed at rest can then start as fast as the person does. 0 (both) gives
     /// the constant bound `max_phase_accel`. Default 0.2 m/s^2 (1/s at 0.2 m/s).
+    /// Measured: on Fig. 8's task (nominal person, seeds 0-3) autonomy on 3 of 4 seeds
+    /// with it, 1 without; with the time-offset form it broke pick-and-place's bounds
+    /// (1.1 J, 14.5 N on one of 40 runs), with the projection and `max_speedup` 1.5 every
+    /// pick-and-place bound holds (README, Results).
     pub phase_accel_lin: f64,
     /// The rotational part of the relaxed bound, rad/s^2 (see [`Params::phase_accel_lin`]).
     /// Default 1 rad/s^2 (1/s at 1 rad/s).

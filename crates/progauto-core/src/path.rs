@@ -56,6 +56,8 @@ use crate::quaternion::{self as quat, Quat};
 pub const PATH_TABLE_STEP_S: f64 = 0.02;
 /// Step of the rollout that fills the table, s (the demonstrations' own step).
 pub const ROLLOUT_STEP_S: f64 = 0.001;
+/// The table's capacity grows in blocks of this many entries (20 s of nominal time).
+pub const CAPACITY_BLOCK: usize = 1000;
 /// How far behind the current phase the lead is searched, s (nominal time).
 pub const LEAD_WINDOW_BACK_S: f64 = 1.0;
 /// How far ahead of the current phase the lead is searched, s (nominal time).
@@ -80,13 +82,25 @@ impl PathTable {
     /// [`PATH_TABLE_STEP_S`]. Allocates; call it when a DMP is installed, not in the step.
     #[must_use]
     pub fn from_dmp(dmp: &CartesianDmp) -> Self {
+        let mut t = Self::default();
+        t.refill(dmp);
+        t
+    }
+
+    /// As [`Self::from_dmp`], reusing this table's memory: the capacity grows in blocks of
+    /// [`CAPACITY_BLOCK`] entries, so re-fits of similar length do not allocate.
+    pub fn refill(&mut self, dmp: &CartesianDmp) {
         let tau_s = dmp.tau_s;
         let span = tau_s * (1.0 + crate::dmp::TAIL + crate::dmp::GATE_WIDTH);
         let every = (PATH_TABLE_STEP_S / ROLLOUT_STEP_S).round().max(1.0) as usize;
         let dt = PATH_TABLE_STEP_S / every as f64;
         let n = (span / PATH_TABLE_STEP_S).ceil().max(1.0) as usize + 1;
-        let mut p = Vec::with_capacity(n);
-        let mut q = Vec::with_capacity(n);
+        let (p, q) = (&mut self.p, &mut self.q);
+        p.clear();
+        q.clear();
+        let cap = n.div_ceil(CAPACITY_BLOCK) * CAPACITY_BLOCK;
+        p.reserve_exact(cap);
+        q.reserve_exact(cap);
         let mut st = dmp.start_state(
             Vector3::from(dmp.start_p),
             quat::positive(&Quat::from(dmp.start_q)),
@@ -103,12 +117,8 @@ impl PathTable {
             let last = q[q.len() - 1];
             q.push(if st.q.dot(&last) < 0.0 { -st.q } else { st.q });
         }
-        Self {
-            p,
-            q,
-            tau_s,
-            alpha_x: dmp.alpha_x,
-        }
+        self.tau_s = tau_s;
+        self.alpha_x = dmp.alpha_x;
     }
 
     /// Nominal time of the phase `x`: `-tau_s ln(x) / alpha_x`, s.
@@ -171,27 +181,49 @@ impl PathTable {
         let t_clamped = t_now.max(0.0);
         let lo = ((t_clamped - LEAD_WINDOW_BACK_S) / h).floor().max(0.0) as usize;
         let hi = (((t_clamped + LEAD_WINDOW_AHEAD_S) / h).ceil() as usize).min(n - 1);
+        // Equal orientation weights (M_6, or 0 for position-only): |eps|^2 of the error
+        // q_r * q_i^-1 is 1 - (q_r . q_i)^2, no product needed.
+        let iso = m[3] == m[4] && m[4] == m[5];
         let cost = |i: usize| -> f64 {
             let dp = p_r - self.p[i];
-            // Vector part of q_r * q_i^-1, the error of (10)-(11) (sign-free: squared).
             let qi = &self.q[i];
-            let e = Vector3::new(
-                -q_r[0] * qi[1] + qi[0] * q_r[1] - (q_r[2] * qi[3] - q_r[3] * qi[2]),
-                -q_r[0] * qi[2] + qi[0] * q_r[2] - (q_r[3] * qi[1] - q_r[1] * qi[3]),
-                -q_r[0] * qi[3] + qi[0] * q_r[3] - (q_r[1] * qi[2] - q_r[2] * qi[1]),
-            );
+            let e_o = if iso {
+                let d = q_r.dot(qi);
+                m[3] * (1.0 - d * d).max(0.0)
+            } else {
+                // Vector part of q_r * q_i^-1, the error of (10)-(11) (sign-free: squared).
+                let e = Vector3::new(
+                    -q_r[0] * qi[1] + qi[0] * q_r[1] - (q_r[2] * qi[3] - q_r[3] * qi[2]),
+                    -q_r[0] * qi[2] + qi[0] * q_r[2] - (q_r[3] * qi[1] - q_r[1] * qi[3]),
+                    -q_r[0] * qi[3] + qi[0] * q_r[3] - (q_r[1] * qi[2] - q_r[2] * qi[1]),
+                );
+                m[3] * e[0] * e[0] + m[4] * e[1] * e[1] + m[5] * e[2] * e[2]
+            };
             let dt = i as f64 * h - t_now;
-            m[0] * dp[0] * dp[0]
-                + m[1] * dp[1] * dp[1]
-                + m[2] * dp[2] * dp[2]
-                + m[3] * e[0] * e[0]
-                + m[4] * e[1] * e[1]
-                + m[5] * e[2] * e[2]
-                + reg * dt * dt
+            m[0] * dp[0] * dp[0] + m[1] * dp[1] * dp[1] + m[2] * dp[2] * dp[2] + e_o + reg * dt * dt
         };
-        let mut best = lo;
-        let mut best_c = f64::INFINITY;
-        for i in lo..=hi {
+        // Outward from the current phase; an entry whose penalty alone reaches the best
+        // cost so far cannot win, nor can any farther one: the same minimiser as a scan
+        // of the whole window, in a few entries when the robot is near the path.
+        let i_now = ((t_clamped / h).round() as usize).clamp(lo, hi);
+        let mut best = i_now;
+        let mut best_c = cost(i_now);
+        for i in (i_now + 1)..=hi {
+            let dt = i as f64 * h - t_now;
+            if reg * dt * dt >= best_c {
+                break;
+            }
+            let c = cost(i);
+            if c < best_c {
+                best_c = c;
+                best = i;
+            }
+        }
+        for i in (lo..i_now).rev() {
+            let dt = i as f64 * h - t_now;
+            if reg * dt * dt >= best_c {
+                break;
+            }
             let c = cost(i);
             if c < best_c {
                 best_c = c;

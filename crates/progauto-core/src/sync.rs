@@ -11,16 +11,25 @@
 //! the position part shrunk by 8 mm, the orientation part `eps_e` shrunk by
 //! `sin(2.5 deg)` (the deadband applies to `theta_e = 2 asin|eps_e|`).
 //!
-//! # Form of xi (default: normalised)
+//! # Form of xi (default: the lead projected onto the learned path)
 //!
-//! By default (`SyncForm::TimeOffset`, [`xi_time_offset`]) the gain of (8) is
-//! normalised by the reference speed, `n_y -> r_x / (v_d^T M v_d + M_p v_ref^2)`, and the
-//! deadband is dropped: `xi - 1` is then `r_x` times the time (s) by which the robot is
-//! ahead of the reference along it, plus a relative-speed term. The same inner product
-//! `x~^T M v_d` as (8), so the same sign and the same cases; a bounded, proportional
-//! demand instead of one that jumps to a bound beyond 8 mm (measured, see
-//! [`xi_time_offset`]). `SyncForm::Paper` ([`xi`], [`xi_with_speed`]) is (8) as printed
-//! plus two terms that are 0 on request.
+//! `SyncForm::TimeOffset` ([`xi_time_offset`]) normalises the gain of (8) by the
+//! reference speed, `n_y -> r_x / (v_d^T M v_d + M_p v_ref^2)`, and drops the deadband:
+//! `xi - 1` is then `r_x` times the time (s) by which the robot is ahead of the reference
+//! along it, plus a relative-speed term. The same inner product `x~^T M v_d` as (8), so
+//! the same sign and the same cases; a bounded, proportional demand instead of one that
+//! jumps to a bound beyond 8 mm (measured, see [`xi_time_offset`]).
+//!
+//! The default, `SyncForm::Projection` ([`xi_projection`], [`crate::path`]), keeps that
+//! law and finds the lead by projecting the robot's pose onto the learned path instead
+//! of along `v_d`: the same lead on a straight path, but one that does not vanish where
+//! the demonstration rests at a via point (Fig. 8's rest before a pure rotation, where
+//! every `v_d`-based form sees none of the person's turn). Its phase-acceleration bound
+//! is relaxed where the reference moves slowly ([`phase_accel_bound`]), so a DMP that
+//! waited at a rest starts as fast as the person does.
+//!
+//! `SyncForm::Paper` ([`xi`], [`xi_with_speed`]) is (8) as printed plus two terms that
+//! are 0 on request.
 //!
 //! # Phase-rate law (default)
 //!
@@ -132,6 +141,14 @@ impl PhaseClock {
 
 /// Cap of [`phase_accel_bound`] where the reference rests, 1/s.
 pub const MAX_PHASE_ACCEL_AT_REST: f64 = 20.0;
+
+/// The share of a segment's nominal time (`u = -ln(x) / alpha_x`, 0 at the start, 1 at
+/// `tau_s`) inside which the controller relaxes the phase-acceleration bound
+/// ([`phase_accel_bound`]): the rests at interior via points. At the segment's start and
+/// end it keeps `max_phase_accel` (relaxed there too, a soft hand (100 N/m, yield
+/// 0.1-0.2 s) broke the energy and feedforward bounds in pick-and-place: up to 0.06 J
+/// and 36 N on 5 of 5 runs, measured).
+pub const RELAXED_SPAN: (f64, f64) = (0.15, 0.85);
 
 /// Bound on `|d sigma / dt|` for the nominal twist `v_nom` (the reference's twist at
 /// `sigma = 1`): `clamp(min(a_lin / |v_nom|, a_ang / |omega_nom|), max_phase_accel,
