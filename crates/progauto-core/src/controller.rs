@@ -970,24 +970,6 @@ impl Controller {
         };
         let mut a_d = reference.a;
         if !stopped {
-            // The nominal twist [z; w_s] / tau_s sets the bound on the phase acceleration.
-            let zw_nom = Vector6::new(
-                self.dmp_state.z[0],
-                self.dmp_state.z[1],
-                self.dmp_state.z[2],
-                self.dmp_state.w_s[0],
-                self.dmp_state.w_s[1],
-                self.dmp_state.w_s[2],
-            ) / self.clock.tau_s;
-            // Relaxed only inside the segment (interior rests), not at its start or end.
-            let u = -self.dmp_state.x.max(1e-300).ln() / p.alpha_x;
-            let bound = if (sync::RELAXED_SPAN.0..=sync::RELAXED_SPAN.1).contains(&u) {
-                sync::phase_accel_bound(&zw_nom, p)
-            } else {
-                p.max_phase_accel
-            };
-            self.clock.update_bounded(xi, dt, p, bound);
-            let s_dot = self.clock.rate_dot();
             let zw = Vector6::new(
                 self.dmp_state.z[0],
                 self.dmp_state.z[1],
@@ -996,6 +978,16 @@ impl Controller {
                 self.dmp_state.w_s[1],
                 self.dmp_state.w_s[2],
             );
+            // The nominal twist [z; w_s] / tau_s sets the bound on the phase acceleration,
+            // relaxed only inside the segment (interior rests), not at its start or end.
+            let u = -self.dmp_state.x.max(1e-300).ln() / p.alpha_x;
+            let bound = if (sync::RELAXED_SPAN.0..=sync::RELAXED_SPAN.1).contains(&u) {
+                sync::phase_accel_bound(&(zw / self.clock.tau_s), p)
+            } else {
+                p.max_phase_accel
+            };
+            self.clock.update_bounded(xi, dt, p, bound);
+            let s_dot = self.clock.rate_dot();
             a_d = zw * s_dot + brackets * (s * s);
         }
         let (_, a_pd) = impedance::reference_velocity(&reference.v, &a_d, &q_e, &omega);

@@ -43,9 +43,14 @@
 //! # Cost
 //!
 //! The table holds one pose per [`PATH_TABLE_STEP_S`] of nominal time; the window spans
-//! [`LEAD_WINDOW_BACK_S`] behind and [`LEAD_WINDOW_AHEAD_S`] ahead, 126 entries, about
-//! 30 floating-point operations each, once per control cycle. The rollout runs at the
-//! fit (outside the 1 kHz step), at 1 ms steps.
+//! [`LEAD_WINDOW_BACK_S`] behind and [`LEAD_WINDOW_AHEAD_S`] ahead (126 entries). The
+//! search runs outward from the current phase and stops in each direction at the first
+//! entry whose penalty alone reaches the best cost so far: the same minimiser as a scan
+//! of the whole window (tested against one), in a few entries while the robot is near
+//! the path. Measured (criterion, `dmp/path_lead`, 3 mm and 0.05 rad off the path):
+//! 169 ns, against 1.14 us for the whole window. The rollout runs when a DMP is installed
+//! (outside the 1 kHz step), at 1 ms steps: 0.86 ms for the benchmark's 4 s segment
+//! (`dmp/path_table`; the fit itself takes longer, BENCHMARKS.md).
 
 use nalgebra::Vector3;
 
@@ -206,30 +211,14 @@ impl PathTable {
         // cost so far cannot win, nor can any farther one: the same minimiser as a scan
         // of the whole window, in a few entries when the robot is near the path.
         let i_now = ((t_clamped / h).round() as usize).clamp(lo, hi);
-        let mut best = i_now;
-        let mut best_c = cost(i_now);
-        for i in (i_now + 1)..=hi {
+        let mut best = (i_now, cost(i_now));
+        let penalty = |i: usize| {
             let dt = i as f64 * h - t_now;
-            if reg * dt * dt >= best_c {
-                break;
-            }
-            let c = cost(i);
-            if c < best_c {
-                best_c = c;
-                best = i;
-            }
-        }
-        for i in (lo..i_now).rev() {
-            let dt = i as f64 * h - t_now;
-            if reg * dt * dt >= best_c {
-                break;
-            }
-            let c = cost(i);
-            if c < best_c {
-                best_c = c;
-                best = i;
-            }
-        }
+            reg * dt * dt
+        };
+        scan_outward((i_now + 1)..=hi, &mut best, &penalty, &cost);
+        scan_outward((lo..i_now).rev(), &mut best, &penalty, &cost);
+        let (best, best_c) = best;
         // Parabola through the best entry and its neighbours.
         let mut t_best = best as f64 * h;
         if best > 0 && best < n - 1 {
@@ -244,6 +233,27 @@ impl PathTable {
             lead
         } else {
             0.0
+        }
+    }
+}
+
+/// Scans `entries` in order, keeping the cheapest in `best`, and stops at the first whose
+/// penalty alone reaches the best cost (the penalty grows along the scan, the cost is at
+/// least the penalty: no later entry can win).
+#[inline]
+fn scan_outward(
+    entries: impl Iterator<Item = usize>,
+    best: &mut (usize, f64),
+    penalty: &impl Fn(usize) -> f64,
+    cost: &impl Fn(usize) -> f64,
+) {
+    for i in entries {
+        if penalty(i) >= best.1 {
+            break;
+        }
+        let c = cost(i);
+        if c < best.1 {
+            *best = (i, c);
         }
     }
 }
@@ -327,6 +337,59 @@ mod tests {
         let off = Vector3::new(0.0, 0.004, -0.002);
         let on_off = table.lead(x, &(pr + off), &qr, &(pr + off), &qr, &m, reg);
         assert!(on_off.abs() < 1e-4, "{on_off}");
+    }
+
+    #[test]
+    fn the_pruned_search_finds_the_minimiser_of_the_whole_window() {
+        // Brute force over the window (same cost, no pruning) against lead(), at robot
+        // poses from on the path to 5 cm and 0.5 rad off it, all along the segment.
+        let (_, table) = fitted();
+        let m = Params::default().m6();
+        let reg = m[0] * 0.06 * 0.06;
+        let h = PATH_TABLE_STEP_S;
+        let n = table.p.len();
+        let mut seed = 1u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        };
+        for k in 0..400 {
+            let t_now = 5.5 * (k as f64) / 400.0;
+            let x = (-t_now / table.tau_s * table.alpha_x).exp();
+            let (pr, qr) = table.pose_at(t_now);
+            let scale = [0.0, 0.002, 0.01, 0.05][k % 4];
+            let p = pr + Vector3::new(rnd(), rnd(), rnd()) * scale;
+            let turn = Vector3::new(rnd(), rnd(), rnd()) * (scale * 10.0);
+            let q = quat::mul(&quat::exp(&turn), &qr);
+            let got = table.lead(x, &pr, &qr, &p, &q, &m, reg);
+            // Brute force: every entry of the window (the reference is on the table here).
+            let lo = ((t_now - LEAD_WINDOW_BACK_S) / h).floor().max(0.0) as usize;
+            let hi = (((t_now + LEAD_WINDOW_AHEAD_S) / h).ceil() as usize).min(n - 1);
+            let cost = |i: usize| {
+                let d = p - table.p[i];
+                let e = quat::eps(&quat::mul(&q, &quat::conj(&table.q[i])));
+                let dt = i as f64 * h - t_now;
+                m[0] * d.norm_squared() + m[3] * e.norm_squared() + reg * dt * dt
+            };
+            let best = (lo..=hi)
+                .min_by(|&a, &b| cost(a).partial_cmp(&cost(b)).unwrap())
+                .unwrap();
+            let mut t_best = best as f64 * h;
+            if best > 0 && best < n - 1 {
+                let (c0, c1, c2) = (cost(best - 1), cost(best), cost(best + 1));
+                let curv = c0 - 2.0 * c1 + c2;
+                if curv > 0.0 {
+                    t_best += h * (0.5 * (c0 - c2) / curv).clamp(-0.5, 0.5);
+                }
+            }
+            let want = t_best - t_now;
+            assert!(
+                (got - want).abs() < 1e-9,
+                "t {t_now}, scale {scale}: {got} vs {want}"
+            );
+        }
     }
 
     #[test]
