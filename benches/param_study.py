@@ -7,7 +7,8 @@ Usage::
     python benches/param_study.py pick-and-place '{"max_phase_accel": 0.5}'   # 10 seeds x 90 s,
         # both operators (timing variation 0 and 5 %), with and without fixtures
     python benches/param_study.py modification '{}' --seeds 5 --duration 250
-    python benches/param_study.py sync-comparison '{}' --seeds 10   # --timing 0.2: 20 % timing variation
+    python benches/param_study.py sync-comparison '{}' --seeds 10   # --timing 0.2: 20 % timing variation;
+        # --operator '{"rest_yield": 0}': the earlier simulated person
     python benches/param_study.py pick-and-place '{}' --noise 1.0 --seeds 5 --timing 0.05 --fixtures-only
 
 Prints one line per group (median [min, max] of the demonstrations to autonomy over the
@@ -68,12 +69,13 @@ def _modification(job: tuple[int, float, dict[str, Any]]) -> dict[str, Any]:
     return m
 
 
-def _sync(job: tuple[int, float, dict[str, Any], Any]) -> dict[str, Any]:
+def _sync(job: tuple[int, float, dict[str, Any], Any, dict[str, Any]]) -> dict[str, Any]:
     from progauto import scenarios
     from progauto.operator import OperatorParams
 
-    seed, duration, kw, timing = job
-    op = None if timing is None else replace(OperatorParams(), timing_std=timing)
+    seed, duration, kw, timing, op_kw = job
+    changes = dict(op_kw) if timing is None else {**op_kw, "timing_std": timing}
+    op = replace(OperatorParams(), **changes) if changes else None
     m, _ = scenarios.run_sync_comparison(seed=seed, duration_s=duration, params=_params(kw), operator=op)
     return {"seed": seed, **m["variants"]}
 
@@ -100,6 +102,7 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None, help="s (default 90, 150, 70 by scenario)")
     ap.add_argument("--timing", type=float, action="append", help="operator timing variation(s) (pick-and-place default 0 and 0.05; sync-comparison: one, default the nominal 0.05)")
     ap.add_argument("--fixtures-only", action="store_true")
+    ap.add_argument("--operator", default="{}", help='sync-comparison: OperatorParams overrides as JSON, e.g. \'{"rest_yield": 0}\'')
     ap.add_argument("--noise", type=float, default=0.0, help="wrist force noise, N (30 Hz filter)")
     args = ap.parse_args()
     kw = json.loads(args.params)
@@ -127,7 +130,8 @@ def main() -> None:
         else:
             duration = args.duration or 70.0
             timing = args.timing[0] if args.timing else None  # default: the scenario's (nominal) person
-            for r in ex.map(_sync, [(s, duration, kw, timing) for s in range(args.seeds)]):
+            op_kw = json.loads(args.operator)
+            for r in ex.map(_sync, [(s, duration, kw, timing, op_kw) for s in range(args.seeds)]):
                 parts = [
                     f"{name}: demos {v['demonstrations_to_autonomy']}, RMS {v['rms_orientation_error_rad']:.3f} rad / "
                     f"{1e3 * v['rms_tracking_error_m']:.1f} mm, {_bounds([v])}"

@@ -447,7 +447,7 @@ CORE_WHAT = {
     "dmp/reference": "reference() (brackets + forcing)",
     "dmp/advance_with": "integrator step",
     "dmp/path_table": "path table of the projection form (rollout at fit, outside the step)",
-    "dmp/path_lead": "projected lead (126 table entries; in every step of the default form)",
+    "dmp/path_lead": "projected lead (pruned search of a 126-entry window; every step of the default form), 3 mm and 0.05 rad off the path",
     "damping/damping_arm_lambda": "impedance::damping, coupled Lambda_x (the recomputation)",
     "damping/damping_diag_lambda": "the same, diagonal Lambda_x",
     "taskspace/task_space_7": "task_space::<7> (Lambda_x, C_x, J_bar)",

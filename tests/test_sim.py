@@ -276,7 +276,8 @@ def test_sync_comparison_orientation_synchronisation_hands_over_earlier(sync_run
     constant phase-acceleration bound (`sync_form="time_offset", phase_accel_lin=0,
     phase_accel_ang=0, max_speedup=2`) neither seed hands over (the DMP pauses at the
     rest before the turn), and with the earlier operator (`rest_yield=0`) neither variant
-    does on either seed (README, Results)."""
+    does on either seed (README, Results; `python benches/param_study.py sync-comparison
+    '{}' --seeds 4 --operator '{"rest_yield": 0}'` over seeds 0-3 at 70 s)."""
     for v in sync_runs:
         po, p = v["position+orientation"], v["position-only"]
         assert po["demonstrations_to_autonomy"] is not None and po["demonstrations_to_autonomy"] <= 4

@@ -247,10 +247,11 @@ class OperatorParams:
     same with omega), so at rest they are ``h c I``; ``c`` is this value and ``h`` is 1 up
     to the last interior via point, falling smoothly to 0 over the last interval (the
     goal is held). 0 gives the earlier model, in which the person held their noisy rest
-    points (1 cm per axis) against the fixture with the full hand stiffness: 3-6 N at
-    every rest, and on Fig. 8's task kappa never rose, not even with the timing repeated
-    exactly and synchronisation off (measured, README). No effect on segments without
-    rests at via points (pick-and-place). Nominal 1 (assumed)."""
+    points (1 cm per axis) against the fixture with the full hand stiffness, and on
+    Fig. 8's task no variant hands over (seeds 0-3, `python
+    benches/param_study.py sync-comparison '{}' --seeds 4 --operator '{"rest_yield":
+    0}'`; README). No effect on segments without rests at via points (pick-and-place).
+    Nominal 1 (assumed)."""
 
     via_noise_m: float = 0.01
     """Std (m, per axis) of the per-repetition offset of interior via points; range

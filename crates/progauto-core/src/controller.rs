@@ -948,7 +948,7 @@ impl Controller {
                     &quat::exp(&(f_h.fixed_rows::<3>(3) * (0.5 * c_t)).into_owned()),
                     &m.q,
                 );
-                let m_p_max = self.m_sync[0].max(self.m_sync[1]).max(self.m_sync[2]);
+                let penalty = sync::lead_penalty(&self.m_sync, p.sync_projection_speed_ref);
                 let lead = self.paths.get(self.segment).map_or(0.0, |t| {
                     t.lead(
                         self.dmp_state.x,
@@ -957,7 +957,7 @@ impl Controller {
                         &p_lead,
                         &q_lead,
                         &self.m_sync,
-                        m_p_max * p.sync_projection_speed_ref * p.sync_projection_speed_ref,
+                        penalty,
                     )
                 });
                 sync::xi_projection(lead, &v_err, &reference.v, p, &self.m_sync, rate)

@@ -118,24 +118,27 @@ pub struct Params {
     /// `c_t tau_P` (a rotation vector) before it is projected onto the path. The fixture
     /// holds the tool on the reference, so a person who turns ahead shows it as torque
     /// (Fig. 8's pure rotation). Default 0.3 rad/(N m) (about the inverse of the nominal
-    /// grip's 3 N m/rad); measured on Fig. 8's task (nominal person, seeds 0-3, 70 s,
-    /// with `max_speedup` 2 and `sync_projection_speed_ref` 0.01): 0.1 reached autonomy
-    /// on 1 of 4 seeds, 0.3 on 2. 0 turns it off.
+    /// grip's 3 N m/rad). With the other defaults it makes no measured difference on
+    /// Fig. 8's task: 0.1 and 0.3 both hand over on seeds 1-3 of 0-3, every bound met
+    /// (nominal person, 70 s, `python benches/param_study.py sync-comparison
+    /// '{"sync_torque_compliance": 0.1}' --seeds 4`). 0 turns it off.
     pub sync_torque_compliance: f64,
     /// `v_ref` of the projection's penalty on the lead, m/s ([`SyncForm::Projection`]):
     /// a lead of `t` costs as much as a position error of `v_ref t`, so where the path
     /// moves slower than `v_ref` a small pose mismatch is not read as a time offset.
     /// Default 0.06 m/s: with 0.01 (the time-offset form's `v_ref`) a person resting a
-    /// few millimetres short of the learned rest point paused the DMP there for up to a
-    /// second (Fig. 8, nominal person, seeds 0-3, `sync_torque_compliance` 0.3,
-    /// `max_speedup` 2: autonomy on 2 of 4 seeds with 0.01, 3 with 0.03 and with 0.06;
-    /// feedforward peaks of 62 and 72 N on the fourth, which `max_speedup` 1.5 removes).
+    /// few millimetres short of the learned rest point paused the DMP there. Measured on
+    /// Fig. 8's task (nominal person, seeds 0-3, 70 s, `python benches/param_study.py
+    /// sync-comparison '{"sync_projection_speed_ref": 0.01}' --seeds 4`): 0.01 hands over
+    /// on 2 of 4 seeds and breaks the bounds on two (0.035 J, 2.6 and 2.2 N m); 0.06 on 3,
+    /// every bound met.
     pub sync_projection_speed_ref: f64,
     /// Largest phase rate relative to the nominal, `sigma_max` (>= 1), dimensionless.
     /// Default 1.5: the reference's own acceleration scales with `sigma^2`, and with 2 a
-    /// DMP catching up through Fig. 8's turn asked for up to 16 N m of feedforward
-    /// (measured, nominal person, seeds 0-3: peak 0.6-16 N m with 2, 0.6-1.9 N m with
-    /// 1.5, autonomy on 3 of 4 seeds either way). Was 2.
+    /// DMP catching up through Fig. 8's turn asked for up to 13 N m of feedforward
+    /// (nominal person, seeds 0-3, 70 s, `python benches/param_study.py sync-comparison
+    /// '{"max_speedup": 2}' --seeds 4`: peak 0.6-12.9 N m and 0.089 J with 2, 0.5-1.9 N m
+    /// and at most 0.0053 J with 1.5; autonomy on 3 of 4 seeds either way). Was 2.
     pub max_speedup: f64,
     /// Bound on `|d sigma / dt|`, 1/s: a pause from nominal speed takes at least
     /// `1/max_phase_accel` s, so the reference decelerates at most about
@@ -152,10 +155,13 @@ pub struct Params {
     /// MAX_PHASE_ACCEL_AT_REST)` (`sync::phase_accel_bound`). A DMP that waited at a
     /// via point passed at rest can then start as fast as the person does. 0 (both) gives
     /// the constant bound `max_phase_accel`. Default 0.2 m/s^2 (1/s at 0.2 m/s).
-    /// Measured: on Fig. 8's task (nominal person, seeds 0-3) autonomy on 3 of 4 seeds
-    /// with it, 1 without; with the time-offset form it broke pick-and-place's bounds
-    /// (1.1 J, 14.5 N on one of 40 runs), with the projection and `max_speedup` 1.5 every
-    /// pick-and-place bound holds (README, Results).
+    /// Measured on Fig. 8's task (nominal person, seeds 0-3, 70 s, `python
+    /// benches/param_study.py sync-comparison '{"phase_accel_lin": 0, "phase_accel_ang":
+    /// 0}' --seeds 4`): autonomy on 3 of 4 seeds with it, 1 without. Relaxed everywhere
+    /// in the segment (before `sync::RELAXED_SPAN`) and with the time-offset form and
+    /// `max_speedup` 2, it broke pick-and-place's bounds on one run of 40 (1.1 J, 14.5 N;
+    /// `param_study.py pick-and-place` at commit c6831c2 plus the bound); with today's
+    /// defaults every bound of the sweep's main tables holds (README, Results).
     pub phase_accel_lin: f64,
     /// The rotational part of the relaxed bound, rad/s^2 (see [`Params::phase_accel_lin`]).
     /// Default 1 rad/s^2 (1/s at 1 rad/s).

@@ -197,11 +197,7 @@ impl PathTable {
                 m[3] * (1.0 - d * d).max(0.0)
             } else {
                 // Vector part of q_r * q_i^-1, the error of (10)-(11) (sign-free: squared).
-                let e = Vector3::new(
-                    -q_r[0] * qi[1] + qi[0] * q_r[1] - (q_r[2] * qi[3] - q_r[3] * qi[2]),
-                    -q_r[0] * qi[2] + qi[0] * q_r[2] - (q_r[3] * qi[1] - q_r[1] * qi[3]),
-                    -q_r[0] * qi[3] + qi[0] * q_r[3] - (q_r[1] * qi[2] - q_r[2] * qi[1]),
-                );
+                let e = quat::eps(&quat::mul(&q_r, &quat::conj(qi)));
                 m[3] * e[0] * e[0] + m[4] * e[1] * e[1] + m[5] * e[2] * e[2]
             };
             let dt = i as f64 * h - t_now;
@@ -218,23 +214,29 @@ impl PathTable {
         };
         scan_outward((i_now + 1)..=hi, &mut best, &penalty, &cost);
         scan_outward((lo..i_now).rev(), &mut best, &penalty, &cost);
-        let (best, best_c) = best;
-        // Parabola through the best entry and its neighbours.
-        let mut t_best = best as f64 * h;
-        if best > 0 && best < n - 1 {
-            let (c0, c1, c2) = (cost(best - 1), best_c, cost(best + 1));
-            let curv = c0 - 2.0 * c1 + c2;
-            if curv > 0.0 {
-                t_best += h * (0.5 * (c0 - c2) / curv).clamp(-0.5, 0.5);
-            }
-        }
-        let lead = t_best - t_now;
+        let lead = refine(best.0, best.1, n, &cost) - t_now;
         if lead.is_finite() {
             lead
         } else {
             0.0
         }
     }
+}
+
+/// Time (s) of the minimum of the parabola through table entry `best` (cost `best_c`) and
+/// its neighbours, within half a step of the entry.
+#[inline]
+fn refine(best: usize, best_c: f64, n: usize, cost: &impl Fn(usize) -> f64) -> f64 {
+    let h = PATH_TABLE_STEP_S;
+    let mut t_best = best as f64 * h;
+    if best > 0 && best < n - 1 {
+        let (c0, c2) = (cost(best - 1), cost(best + 1));
+        let curv = c0 - 2.0 * best_c + c2;
+        if curv > 0.0 {
+            t_best += h * (0.5 * (c0 - c2) / curv).clamp(-0.5, 0.5);
+        }
+    }
+    t_best
 }
 
 /// Scans `entries` in order, keeping the cheapest in `best`, and stops at the first whose
@@ -376,15 +378,8 @@ mod tests {
             let best = (lo..=hi)
                 .min_by(|&a, &b| cost(a).partial_cmp(&cost(b)).unwrap())
                 .unwrap();
-            let mut t_best = best as f64 * h;
-            if best > 0 && best < n - 1 {
-                let (c0, c1, c2) = (cost(best - 1), cost(best), cost(best + 1));
-                let curv = c0 - 2.0 * c1 + c2;
-                if curv > 0.0 {
-                    t_best += h * (0.5 * (c0 - c2) / curv).clamp(-0.5, 0.5);
-                }
-            }
-            let want = t_best - t_now;
+            // The same parabola as lead() (what is under test is the search).
+            let want = refine(best, cost(best), n, &cost) - t_now;
             assert!(
                 (got - want).abs() < 1e-9,
                 "t {t_now}, scale {scale}: {got} vs {want}"

@@ -147,7 +147,8 @@ pub const MAX_PHASE_ACCEL_AT_REST: f64 = 20.0;
 /// ([`phase_accel_bound`]): the rests at interior via points. At the segment's start and
 /// end it keeps `max_phase_accel` (relaxed there too, a soft hand (100 N/m, yield
 /// 0.1-0.2 s) broke the energy and feedforward bounds in pick-and-place: up to 0.06 J
-/// and 36 N on 5 of 5 runs, measured).
+/// and 36 N on 5 of 5 runs of `progauto sweep --seeds 10 --duration 90` at commit
+/// b8881ec; with the span, 1 of those 5 runs is over, at 2.3 N m).
 pub const RELAXED_SPAN: (f64, f64) = (0.15, 0.85);
 
 /// Bound on `|d sigma / dt|` for the nominal twist `v_nom` (the reference's twist at
@@ -308,9 +309,17 @@ pub const SPEED_REF_M_PER_S: f64 = 0.01;
 /// `M_p v_ref^2`, the term that keeps the normalisation by `v_d^T M v_d` bounded as the
 /// DMP pauses (`M_p` the largest position weight of `M`).
 #[inline]
+fn speed_regulariser(m: &[f64; 6]) -> f64 {
+    lead_penalty(m, SPEED_REF_M_PER_S)
+}
+
+/// `M_p v_ref^2` for a given `v_ref` (m/s), `M_p` the largest position weight of `M`: the
+/// regulariser of the time-offset forms, and the projection's penalty on the lead
+/// ([`crate::path::PathTable::lead`], with `sync_projection_speed_ref`).
+#[inline]
 #[must_use]
-pub fn speed_regulariser(m: &[f64; 6]) -> f64 {
-    m[0].max(m[1]).max(m[2]).max(1e-12) * SPEED_REF_M_PER_S * SPEED_REF_M_PER_S
+pub fn lead_penalty(m: &[f64; 6], v_ref: f64) -> f64 {
+    m[0].max(m[1]).max(m[2]).max(1e-12) * v_ref * v_ref
 }
 
 /// `xi` of [`SyncForm::TimeOffset`](crate::params::SyncForm::TimeOffset), the default:
@@ -427,14 +436,9 @@ pub fn xi_projection(
     m: &[f64; 6],
     rate: f64,
 ) -> f64 {
-    let mut num_v = 0.0;
-    let mut den = 0.0;
-    for k in 0..6 {
-        let mv = m[k] * v_d[k];
-        num_v += v_err[k] * mv;
-        den += v_d[k] * mv;
-    }
-    1.0 + rate * lead + p.sync_speed_gain * num_v / (den + speed_regulariser(m))
+    // The relative-speed term is xi_time_offset's with no position lead.
+    let zero = Vector6::zeros();
+    xi_time_offset(&zero, v_err, v_d, &zero, p, m, 0.0, 0.0) + rate * lead
 }
 
 #[cfg(test)]

@@ -584,9 +584,9 @@ impl PyParams {
         }
     }
 
-    /// ``"time_offset"`` (xi of (8) normalised by the reference speed, default),
-    /// ``"projection"`` (the same with the lead found by projection onto the learned path) or
-    /// ``"paper"`` ((8) as printed with its deadband, plus the speed and in-band terms).
+    /// ``"projection"`` (xi of (8) normalised by the reference speed, with the lead found by
+    /// projection onto the learned path; default), ``"time_offset"`` (the same with the lead
+    /// along v_d) or ``"paper"`` ((8) as printed with its deadband, plus the speed and in-band terms).
     #[getter]
     fn sync_form(&self) -> &'static str {
         match self.inner.sync_form {
