@@ -453,7 +453,7 @@ class NumpyGuidedController:
         v_err = v - v_pd
 
         # 6. Fixture (12)-(23).
-        zeta = (x_err[:3] @ x_err[:3]) / self.m_p + (1.0 - eta_e) / self.m_o
+        zeta = (x_err[:3] @ x_err[:3]) / self.m_p + max(1.0 - eta_e, 0.0) / self.m_o
         if 0.0 <= zeta <= 1.0:
             j_u = 30.0 * (zeta * (1.0 - zeta)) ** 2
         else:

@@ -29,11 +29,17 @@ pub struct Fixture {
 }
 
 /// `zeta` of (12) from the error `x~ = [p~; eps_e]` and `eta_e >= 0`.
+///
+/// `zeta >= 0` for a unit error quaternion (`eta_e <= 1`); rounding can give `eta_e` a
+/// few ulps above 1 when the robot is on the reference, so the orientation part is
+/// clamped at 0 (a negative `zeta` read as outside the sphere: `U` flickered between 0
+/// and 1, a 0.1 J jump of the storage (38) per step, on a robot resting on its
+/// reference in autonomy; Fig. 8, seed 4).
 #[inline]
 #[must_use]
 pub fn zeta(x_err: &Vector6<f64>, eta_e: f64, p: &Params) -> f64 {
     let pp = x_err[0] * x_err[0] + x_err[1] * x_err[1] + x_err[2] * x_err[2];
-    pp / p.m_p() + (1.0 - eta_e) / p.m_o()
+    pp / p.m_p() + (1.0 - eta_e).max(0.0) / p.m_o()
 }
 
 /// `U(zeta)` of (17).
@@ -108,6 +114,20 @@ mod tests {
             Vector6::new(p_err[0], p_err[1], p_err[2], qe[1], qe[2], qe[3]),
             qe[0],
         )
+    }
+
+    #[test]
+    fn on_the_reference_the_fixture_is_at_rest_whatever_the_rounding() {
+        // eta_e a few ulps above 1 (a quaternion product of nearly equal unit
+        // quaternions): zeta, U, J_U and F_v are 0, not "outside the sphere".
+        let p = Params::default();
+        for eta in [1.0, 1.0 + 4.0 * f64::EPSILON, 1.0 + 1e-14] {
+            let fx = evaluate(&Vector6::zeros(), eta, &p);
+            assert_eq!(fx.zeta, 0.0, "eta {eta}");
+            assert_eq!(fx.u, 0.0, "eta {eta}");
+            assert_eq!(fx.j_u, 0.0, "eta {eta}");
+            assert_eq!(fx.f_v, Vector6::zeros(), "eta {eta}");
+        }
     }
 
     #[test]
