@@ -176,7 +176,8 @@ class NumpyGuidedController:
         self.damping_age = 2**32 - 1
         self.table_p = np.zeros((0, 3))
         self.table_q = np.zeros((0, 4))
-        if P.sync_form == "projection":
+        self.table_cap = np.zeros(0)
+        if P.sync_form == "projection" or P.ref_accel_lin > 0.0 or P.ref_accel_ang > 0.0:
             self._roll_out_table(dmp)
 
     def _roll_out_table(self, dmp: Any) -> None:
@@ -190,19 +191,39 @@ class NumpyGuidedController:
         n = int(math.ceil(self.tau_s * (1.0 + TAIL + GATE_WIDTH) / TABLE_STEP_S)) + 1
         every = int(round(TABLE_STEP_S / ROLLOUT_STEP_S))
         h = TABLE_STEP_S / every / self.tau_s
-        ps, qs = [self.p_d.copy()], [self.q_d.copy()]
+        P = self.P
+        lim_lin = P.ref_accel_lin if P.ref_accel_lin > 0.0 else math.inf
+        lim_ang = P.ref_accel_ang if P.ref_accel_ang > 0.0 else math.inf
+
+        def allow(a_lin: float, a_ang: float) -> float:
+            # sigma^2 |a_nom| within the limits (path.rs refill).
+            b_lin = math.sqrt(lim_lin / a_lin) if a_lin > 0.0 else math.inf
+            b_ang = math.sqrt(lim_ang / a_ang) if a_ang > 0.0 else math.inf
+            return min(P.max_speedup, b_lin, b_ang)
+
+        ps, qs, caps = [self.p_d.copy()], [self.q_d.copy()], []
         for _ in range(1, n):
+            a_lin = a_ang = 0.0
             for _ in range(every):
                 b = self.brackets()
+                a_lin = max(a_lin, float(np.linalg.norm(b[:3])) / self.tau_s**2)
+                a_ang = max(a_ang, float(np.linalg.norm(b[3:])) / self.tau_s**2)
                 self.z = self.z + h * b[:3]
                 self.p_d = self.p_d + h * self.z
                 self.w_s = self.w_s + h * b[3:]
                 self.q_d = quat_mul(quat_exp(0.5 * h * self.w_s), self.q_d)
                 self.x = self.x * math.exp(-self.alpha_x * h)
+            caps.append(allow(a_lin, a_ang))
             q = self.q_d if self.q_d @ qs[-1] >= 0.0 else -self.q_d
             ps.append(self.p_d.copy())
             qs.append(q.copy())
-        self.table_p, self.table_q = np.array(ps), np.array(qs)
+        b = self.brackets()
+        caps.append(allow(float(np.linalg.norm(b[:3])) / self.tau_s**2, float(np.linalg.norm(b[3:])) / self.tau_s**2))
+        # Slowing down at max_phase_accel, the clock must be within every later allowance.
+        slack = P.max_phase_accel * TABLE_STEP_S / P.max_speedup
+        for i in range(len(caps) - 2, -1, -1):
+            caps[i] = min(caps[i], caps[i + 1] + slack)
+        self.table_p, self.table_q, self.table_cap = np.array(ps), np.array(qs), np.array(caps)
         self.p_d, self.z, self.q_d, self.w_s, self.x = saved
 
     def projected_lead(self, p: np.ndarray, q: np.ndarray, reg: float) -> float:
@@ -315,12 +336,26 @@ class NumpyGuidedController:
             self.tau = tau_next
             return s_dot
         sigma = self.tau_s / self.tau
-        target = min(max(max(xi, 0.0) + P.delta, P.delta), P.max_speedup)
+        cap = max(self.sigma_cap(), P.delta)
+        target = min(min(max(max(xi, 0.0) + P.delta, P.delta), P.max_speedup), cap)
         bound = self.accel_bound()
         rate = min(max(P.a_tau * (target - sigma), -bound), bound)
         sigma_next = min(max(sigma + dt * rate, P.delta), P.max_speedup)
+        sigma_next = min(sigma_next, max(cap, sigma - dt * bound))
         self.tau = self.tau_s / sigma_next
         return (sigma_next - sigma) / dt / self.tau_s
+
+    def sigma_cap(self) -> float:
+        """The speed cap of the table at the current phase (path.rs sigma_cap)."""
+        n = len(self.table_cap)
+        if n == 0:
+            return math.inf
+        t_now = -self.tau_s * math.log(max(self.x, 1e-300)) / self.alpha_x
+        u = min(max(t_now / TABLE_STEP_S, 0.0), n - 1.0)
+        i = min(int(math.floor(u)), n - 1)
+        j = min(i + 1, n - 1)
+        w = u - i
+        return float(self.table_cap[i] * (1.0 - w) + self.table_cap[j] * w)
 
     def accel_bound(self) -> float:
         """Bound on |d sigma/dt|: relaxed where the nominal twist [z; w_s]/tau_s is slow

@@ -399,6 +399,8 @@ def test_params_replace() -> None:
         ({"sync_projection_speed_ref": float("nan")}, "sync_projection_speed_ref"),
         ({"phase_accel_lin": -1.0}, "phase_accel_lin"),
         ({"phase_accel_ang": float("nan")}, "phase_accel_ang"),
+        ({"ref_accel_lin": -0.5}, "ref_accel_lin"),
+        ({"ref_accel_ang": float("inf")}, "ref_accel_ang"),
         ({"sync_form": "projected"}, "sync_form"),
         ({"fixtures_enabled": 1}, "fixtures_enabled"),
         ({"kappa_0": 1.5}, "kappa_0"),

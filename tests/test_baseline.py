@@ -55,6 +55,11 @@ SESSIONS: dict[str, dict[str, Any]] = {
     "slow_person": dict(push_at=None, duration=2.5, offset=(0.0, 0.0, 0.0)),
     # 35 % faster than taught: the phase rate reaches max_speedup (2).
     "fast_person": dict(push_at=None, duration=1.5),
+    # The same person with the speed cap binding (ref_accel_* far below the path's own
+    # acceleration at max_speedup): the DMP never reaches max_speedup.
+    "fast_person_speed_cap": dict(
+        params=_params(ref_accel_lin=0.05, ref_accel_ang=0.05), push_at=None, duration=1.5
+    ),
     # Stiff (kappa ~0.5-0.7) with an almost empty tank: beta_r < 1, K and D active.
     "stiff_low_tank": dict(
         params=_params(kappa_0=0.6, x_t0=0.03),
@@ -91,7 +96,7 @@ SESSIONS: dict[str, dict[str, Any]] = {
     ),
 }
 #: Sessions without a pause far outside the fixture: compared free-running.
-FREE_RUNNING = ["slow_person", "fast_person", "stiff_low_tank", "printed_law_period10", "autonomy"]
+FREE_RUNNING = ["slow_person", "fast_person", "fast_person_speed_cap", "stiff_low_tank", "printed_law_period10", "autonomy"]
 
 
 @pytest.fixture(scope="module")
@@ -135,6 +140,8 @@ def check_exercised(name: str, s: session.Session) -> None:
         assert tau.max() > 2.0 * tau_s  # a pause
     if name == "fast_person":
         assert tau.min() < 1.001 * tau_s / s.params.max_speedup  # the speed-up bound reached
+    if name == "fast_person_speed_cap":
+        assert tau.min() > 1.2 * tau_s / s.params.max_speedup  # held below it by the cap
     if name.startswith("stiff_low_tank") or name == "push_stiff_low_tank":
         assert s.signal("beta_r").min() < 0.5
         assert s.signal("kappa").max() > 0.4

@@ -40,6 +40,8 @@ def param_sets(draw: st.DrawFn) -> pa.Params:
         "sync_projection_speed_ref": draw(st.floats(0.0, 0.2)),
         "phase_accel_lin": draw(st.sampled_from([0.0, 0.05, 0.2, 2.0])),
         "phase_accel_ang": draw(st.sampled_from([0.0, 0.3, 1.0, 10.0])),
+        "ref_accel_lin": draw(st.sampled_from([0.0, 0.05, 1.0, 10.0])),
+        "ref_accel_ang": draw(st.sampled_from([0.0, 0.1, 3.0, 30.0])),
         "sync_offset_rate": draw(st.floats(0.0, 50.0)),
         "sync_offset_rate_free": draw(st.floats(0.0, 50.0)),
         "sync_force_compliance": draw(st.floats(0.0, 0.05)),

@@ -285,3 +285,26 @@ def test_sync_comparison_orientation_synchronisation_hands_over_earlier(sync_run
         assert po["rms_orientation_error_rad"] < 0.5 * p["rms_orientation_error_rad"]
         assert po["energy_balance_max_J"] <= 0.01
         assert po["peak_feedforward_N"] < 20.0 and po["peak_feedforward_Nm"] < 2.0
+
+
+def test_position_only_synchronisation_keeps_the_feedforward_bounds() -> None:
+    """Fig. 8's position-only variant, seed 3, 70 s (nominal person): it never hands over,
+    its DMP lags the turn and races to catch up, and each guided repetition it is
+    re-fitted to is faster than the last. The speed cap (`ref_accel_lin` 1 m/s^2,
+    `ref_accel_ang` 3 rad/s^2: sigma^2 |a_nom| bounded along the learned path) keeps the
+    feedforward within the issue's bounds. Measured, and this fails without the cap
+    (`ref_accel_lin = ref_accel_ang = 0`): 24.1 N and 6.08 N m; with it 6.6 N and
+    1.47 N m. Its energy residual is over the 0.01 J bound either way (0.056 J with the
+    cap, 0.069 J without; README, Known limits), so that is not asserted here."""
+    from progauto.metrics import run_metrics
+    from progauto.operator import OperatorParams
+    from progauto.robot import load_robot
+
+    spec = load_robot()
+    base = pa.Params()
+    prm = base.replace(sync_weights=list(base.m6)[:3] + [0.0, 0.0, 0.0])
+    cfg = SimConfig(params=prm, operator=OperatorParams(), seed=3, duration_s=70.0, robot=spec, gripper_closed_at_start=False)
+    m = run_metrics(simulate(scenarios.sync_task(spec), cfg))
+    assert m["demonstrations_to_autonomy"] is None
+    assert m["peak_feedforward_N"] < 20.0
+    assert m["peak_feedforward_Nm"] < 2.0

@@ -58,6 +58,8 @@ class Params:
         max_phase_accel: float = ...,
         phase_accel_lin: float = ...,
         phase_accel_ang: float = ...,
+        ref_accel_lin: float = ...,
+        ref_accel_ang: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
@@ -116,6 +118,8 @@ class Params:
         max_phase_accel: float = ...,
         phase_accel_lin: float = ...,
         phase_accel_ang: float = ...,
+        ref_accel_lin: float = ...,
+        ref_accel_ang: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
@@ -196,6 +200,10 @@ class Params:
     def phase_accel_lin(self) -> float: ...
     @property
     def phase_accel_ang(self) -> float: ...
+    @property
+    def ref_accel_lin(self) -> float: ...
+    @property
+    def ref_accel_ang(self) -> float: ...
     @property
     def sync_speed_gain(self) -> float: ...
     @property

@@ -46,7 +46,7 @@ use crate::error::{check_dt, check_finite, Error, Result};
 use crate::fixture;
 use crate::impedance;
 use crate::params::{Params, SyncForm};
-use crate::path::PathTable;
+use crate::path::{AccelLimits, PathTable};
 use crate::quaternion::{self as quat, Quat};
 use crate::skill::{Skill, SkillSegment, SKILL_FORMAT_VERSION};
 use crate::stiffness;
@@ -749,11 +749,15 @@ impl Controller {
         Ok(Some(segment))
     }
 
-    /// Rolls out the path table of `segment` (only for [`SyncForm::Projection`]; outside
-    /// the step).
+    /// Rolls out the path table of `segment` (outside the step): for the projection's
+    /// lead ([`SyncForm::Projection`]) and for the speed cap of `ref_accel_lin` /
+    /// `ref_accel_ang` (any form; no table when neither is in use).
     fn set_path(&mut self, segment: usize, dmp: &CartesianDmp) {
-        if self.params.sync_form == SyncForm::Projection && segment < self.paths.len() {
-            self.paths[segment].refill(dmp);
+        let p = &self.params;
+        let capped = p.ref_accel_lin > 0.0 || p.ref_accel_ang > 0.0;
+        if (p.sync_form == SyncForm::Projection || capped) && segment < self.paths.len() {
+            let limits = AccelLimits::from_params(p);
+            self.paths[segment].refill(dmp, &limits);
         }
     }
 
@@ -986,7 +990,11 @@ impl Controller {
             } else {
                 p.max_phase_accel
             };
-            self.clock.update_bounded(xi, dt, p, bound);
+            let cap = self
+                .paths
+                .get(self.segment)
+                .map_or(f64::INFINITY, |t| t.sigma_cap(self.dmp_state.x));
+            self.clock.update_capped(xi, dt, p, bound, cap);
             let s_dot = self.clock.rate_dot();
             a_d = zw * s_dot + brackets * (s * s);
         }

@@ -166,6 +166,21 @@ pub struct Params {
     /// The rotational part of the relaxed bound, rad/s^2 (see [`Params::phase_accel_lin`]).
     /// Default 1 rad/s^2 (1/s at 1 rad/s).
     pub phase_accel_ang: f64,
+    /// Largest acceleration of the reference's own (nominal) motion, `sigma^2 |a_nom|`,
+    /// m/s^2 (0: no limit): the phase rate is capped along the learned path so that a DMP
+    /// catching up does not run a fast part of its path faster than this
+    /// ([`crate::path::PathTable::sigma_cap`]; the clock slows down ahead of time, at
+    /// `max_phase_accel`). `sigma_max` bounds only the speed-up; the acceleration grows
+    /// as `sigma^2` and with the path's own acceleration, which grows when a guided
+    /// repetition in which the DMP raced is learned (Fig. 8's nominal person, seed 7:
+    /// 0.36 m/s^2 and 1.7 rad/s^2 in the first fit, 1.8 m/s^2 and 11.6 rad/s^2 by the
+    /// fifth, peak feedforward 18 N and 4.8 N m). Default 1 m/s^2: the shipped tasks'
+    /// first demonstrations reach at most 0.4 m/s^2 (2.3x that at `sigma_max` 1.5).
+    pub ref_accel_lin: f64,
+    /// The rotational part of [`Params::ref_accel_lin`], rad/s^2 (0: no limit). Default
+    /// 3 rad/s^2 (first demonstrations: pick-and-place up to 1 rad/s^2, Fig. 8's pure
+    /// rotation 1.7 rad/s^2).
+    pub ref_accel_ang: f64,
 
     // ---- virtual fixture (12)-(23) ----
     /// `r_bar`, fixture radius in position, m. Paper: 0.02.
@@ -283,6 +298,8 @@ impl Default for Params {
             max_phase_accel: 1.0,
             phase_accel_lin: 0.2,
             phase_accel_ang: 1.0,
+            ref_accel_lin: 1.0,
+            ref_accel_ang: 3.0,
             r_bar: 0.02,
             theta_bar: 10f64.to_radians(),
             k_vf: 0.1,
@@ -459,6 +476,20 @@ impl Params {
             0.0,
             1e3,
             "in [0, 1e3] (rad/s^2)",
+        )?;
+        within(
+            "ref_accel_lin",
+            self.ref_accel_lin,
+            0.0,
+            1e3,
+            "in [0, 1e3] (m/s^2; 0: no limit)",
+        )?;
+        within(
+            "ref_accel_ang",
+            self.ref_accel_ang,
+            0.0,
+            1e3,
+            "in [0, 1e3] (rad/s^2; 0: no limit)",
         )?;
         positive("r_bar", self.r_bar)?;
         if !(self.theta_bar > 0.0 && self.theta_bar < std::f64::consts::PI) {

@@ -68,13 +68,53 @@ pub const LEAD_WINDOW_BACK_S: f64 = 1.0;
 /// How far ahead of the current phase the lead is searched, s (nominal time).
 pub const LEAD_WINDOW_AHEAD_S: f64 = 1.5;
 
-/// The DMP's nominal rollout, one pose per [`PATH_TABLE_STEP_S`].
+/// Limits on the reference's own acceleration for the speed cap of a [`PathTable`]
+/// ([`PathTable::sigma_cap`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AccelLimits {
+    /// Largest `sigma^2 |a_nom|` in translation, m/s^2 (infinite: no limit).
+    pub lin: f64,
+    /// Largest `sigma^2 |alpha_nom|` in rotation, rad/s^2 (infinite: no limit).
+    pub ang: f64,
+    /// `sigma_max` (the cap never exceeds it).
+    pub sigma_max: f64,
+    /// The rate at which the phase clock can slow down, `|d sigma / dt|`, 1/s.
+    pub sigma_dot: f64,
+}
+
+impl AccelLimits {
+    /// No cap below `sigma_max`.
+    pub const NONE: Self = Self {
+        lin: f64::INFINITY,
+        ang: f64::INFINITY,
+        sigma_max: f64::INFINITY,
+        sigma_dot: 1.0,
+    };
+
+    /// The limits of `p` (`ref_accel_lin`, `ref_accel_ang`, 0 meaning none;
+    /// `max_speedup`, `max_phase_accel`).
+    #[must_use]
+    pub fn from_params(p: &crate::params::Params) -> Self {
+        let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
+        Self {
+            lin: lim(p.ref_accel_lin),
+            ang: lim(p.ref_accel_ang),
+            sigma_max: p.max_speedup,
+            sigma_dot: p.max_phase_accel,
+        }
+    }
+}
+
+/// The DMP's nominal rollout, one pose per [`PATH_TABLE_STEP_S`], and the speed cap along
+/// it.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct PathTable {
     /// Positions, m.
     pub p: Vec<Vector3<f64>>,
     /// Orientations (unit quaternions, continuous sign).
     pub q: Vec<Quat>,
+    /// Largest relative phase rate `sigma` at each entry ([`Self::sigma_cap`]).
+    pub cap: Vec<f64>,
     /// `tau_s` of the DMP, s.
     pub tau_s: f64,
     /// `alpha_x` of the DMP.
@@ -87,43 +127,106 @@ impl PathTable {
     /// [`PATH_TABLE_STEP_S`]. Allocates; call it when a DMP is installed, not in the step.
     #[must_use]
     pub fn from_dmp(dmp: &CartesianDmp) -> Self {
+        Self::from_dmp_limited(dmp, &AccelLimits::NONE)
+    }
+
+    /// As [`Self::from_dmp`], with the speed cap of `limits` ([`Self::sigma_cap`]).
+    #[must_use]
+    pub fn from_dmp_limited(dmp: &CartesianDmp, limits: &AccelLimits) -> Self {
         let mut t = Self::default();
-        t.refill(dmp);
+        t.refill(dmp, limits);
         t
     }
 
-    /// As [`Self::from_dmp`], reusing this table's memory: the capacity grows in blocks of
-    /// [`CAPACITY_BLOCK`] entries, so re-fits of similar length do not allocate.
-    pub fn refill(&mut self, dmp: &CartesianDmp) {
+    /// As [`Self::from_dmp_limited`], reusing this table's memory: the capacity grows in
+    /// blocks of [`CAPACITY_BLOCK`] entries, so re-fits of similar length do not allocate.
+    ///
+    /// The speed cap: at `sigma` the reference's own acceleration is `sigma^2 a_nom`
+    /// (`a_nom` the nominal acceleration, `brackets / tau_s^2`, the largest over the
+    /// rollout steps from one entry to the next), so entry `i` allows `sigma_allow_i =
+    /// min(sigma_max, sqrt(lin / |a_nom_lin,i|), sqrt(ang / |a_nom_ang,i|))`. The clock
+    /// slows down at `sigma_dot` at most and passes `h` of nominal time in at least
+    /// `h / sigma_max` s, so to be within the allowance on reaching every later entry it
+    /// must be within `cap_i = min(sigma_allow_i, cap_{i+1} + sigma_dot h / sigma_max)`
+    /// (one backward pass).
+    pub fn refill(&mut self, dmp: &CartesianDmp, limits: &AccelLimits) {
         let tau_s = dmp.tau_s;
         let span = tau_s * (1.0 + crate::dmp::TAIL + crate::dmp::GATE_WIDTH);
         let every = (PATH_TABLE_STEP_S / ROLLOUT_STEP_S).round().max(1.0) as usize;
         let dt = PATH_TABLE_STEP_S / every as f64;
         let n = (span / PATH_TABLE_STEP_S).ceil().max(1.0) as usize + 1;
-        let (p, q) = (&mut self.p, &mut self.q);
+        let (p, q, caps) = (&mut self.p, &mut self.q, &mut self.cap);
         p.clear();
         q.clear();
-        let cap = n.div_ceil(CAPACITY_BLOCK) * CAPACITY_BLOCK;
-        p.reserve_exact(cap);
-        q.reserve_exact(cap);
+        caps.clear();
+        let capacity = n.div_ceil(CAPACITY_BLOCK) * CAPACITY_BLOCK;
+        p.reserve_exact(capacity);
+        q.reserve_exact(capacity);
+        caps.reserve_exact(capacity);
         let mut st = dmp.start_state(
             Vector3::from(dmp.start_p),
             quat::positive(&Quat::from(dmp.start_q)),
         );
         let s = 1.0 / tau_s;
+        let allow = |a_lin: f64, a_ang: f64| {
+            let b_lin = if a_lin > 0.0 { (limits.lin / a_lin).sqrt() } else { f64::INFINITY };
+            let b_ang = if a_ang > 0.0 { (limits.ang / a_ang).sqrt() } else { f64::INFINITY };
+            let b = limits.sigma_max.min(b_lin).min(b_ang);
+            if b.is_nan() {
+                limits.sigma_max
+            } else {
+                b
+            }
+        };
         p.push(st.p);
         q.push(st.q);
         for _ in 1..n {
+            let (mut a_lin, mut a_ang) = (0.0_f64, 0.0_f64);
             for _ in 0..every {
-                let _ = dmp.step(&mut st, dt, s, 0.0);
+                let r = dmp.step(&mut st, dt, s, 0.0);
+                a_lin = a_lin.max(r.a.fixed_rows::<3>(0).norm());
+                a_ang = a_ang.max(r.a.fixed_rows::<3>(3).norm());
             }
+            // The allowance of the entry just left (the steps from it to this one).
+            caps.push(allow(a_lin, a_ang));
             p.push(st.p);
             // Keep the sign continuous (the exponential map does; this guards the table).
             let last = q[q.len() - 1];
             q.push(if st.q.dot(&last) < 0.0 { -st.q } else { st.q });
         }
+        // The last entry: the path rests on its goal beyond it.
+        let (r, _) = dmp.reference(&st, s, 0.0);
+        caps.push(allow(
+            r.a.fixed_rows::<3>(0).norm(),
+            r.a.fixed_rows::<3>(3).norm(),
+        ));
+        let slack = if limits.sigma_max.is_finite() {
+            limits.sigma_dot * PATH_TABLE_STEP_S / limits.sigma_max
+        } else {
+            f64::INFINITY
+        };
+        for i in (0..caps.len().saturating_sub(1)).rev() {
+            caps[i] = caps[i].min(caps[i + 1] + slack);
+        }
         self.tau_s = tau_s;
         self.alpha_x = dmp.alpha_x;
+    }
+
+    /// The largest relative phase rate at phase `x` (linear interpolation of the cap,
+    /// clamped to the table; infinite for an empty table): the clock's target is kept
+    /// at or below it, so the reference's own acceleration `sigma^2 a_nom` stays within
+    /// the limits the table was filled with, here and (slowing down in time) ahead.
+    #[must_use]
+    pub fn sigma_cap(&self, x: f64) -> f64 {
+        let n = self.cap.len();
+        if n == 0 {
+            return f64::INFINITY;
+        }
+        let u = (self.nominal_time(x) / PATH_TABLE_STEP_S).clamp(0.0, (n - 1) as f64);
+        let i = (u.floor() as usize).min(n - 1);
+        let j = (i + 1).min(n - 1);
+        let w = u - i as f64;
+        self.cap[i] * (1.0 - w) + self.cap[j] * w
     }
 
     /// Nominal time of the phase `x`: `-tau_s ln(x) / alpha_x`, s.
@@ -293,6 +396,68 @@ mod tests {
         let dmp = CartesianDmp::fit(&prm, &t, &p, &q).unwrap();
         let table = PathTable::from_dmp(&dmp);
         (dmp, table)
+    }
+
+    /// Drives the fitted DMP with a clock that always wants `sigma_max` (xi huge), capped
+    /// by `table` (if given); returns the largest `sigma^2 |a_nom|` (the reference's own
+    /// acceleration, without the phase-acceleration term), translation and rotation, and
+    /// the smallest sigma once it has first reached sigma_max.
+    fn drive(dmp: &CartesianDmp, table: Option<&PathTable>, p: &Params) -> (f64, f64, f64) {
+        let mut st = dmp.start_state(Vector3::from(dmp.start_p), Quat::from(dmp.start_q));
+        let mut clock = crate::sync::PhaseClock::new(dmp.tau_s);
+        let (mut a_lin, mut a_ang) = (0.0_f64, 0.0_f64);
+        let mut slowest = f64::INFINITY;
+        let mut reached = false;
+        for _ in 0..20_000 {
+            let cap = table.map_or(f64::INFINITY, |t| t.sigma_cap(st.x));
+            clock.update_capped(1e6, 1e-3, p, p.max_phase_accel, cap);
+            let s = clock.rate();
+            let (r, _) = dmp.reference(&st, s, 0.0);
+            a_lin = a_lin.max(r.a.fixed_rows::<3>(0).norm());
+            a_ang = a_ang.max(r.a.fixed_rows::<3>(3).norm());
+            reached |= clock.sigma() >= p.max_speedup - 1e-9;
+            if reached {
+                slowest = slowest.min(clock.sigma());
+            }
+            let _ = dmp.step(&mut st, 1e-3, s, 0.0);
+            if table.is_some_and(|t| t.nominal_time(st.x) > t.tau_s) {
+                break;
+            }
+        }
+        (a_lin, a_ang, slowest)
+    }
+
+    #[test]
+    fn the_speed_cap_keeps_the_reference_acceleration_within_its_limits() {
+        // A DMP catching up at sigma_max runs its path at sigma_max^2 times its own
+        // acceleration; with the cap it slows down ahead of the fast parts and stays
+        // within the limits (here set below that, at 60 % of the uncapped peaks).
+        let (dmp, _) = fitted();
+        let p = Params::default();
+        let (free_lin, free_ang, _) = drive(&dmp, None, &p);
+        let limits = AccelLimits {
+            lin: 0.6 * free_lin,
+            ang: 0.6 * free_ang,
+            sigma_max: p.max_speedup,
+            sigma_dot: p.max_phase_accel,
+        };
+        let table = PathTable::from_dmp_limited(&dmp, &limits);
+        let (a_lin, a_ang, slowest) = drive(&dmp, Some(&table), &p);
+        // Within the limits (1 % for the table's 20 ms blocks and the rollout step).
+        assert!(a_lin <= 1.01 * limits.lin, "translation {a_lin} > {}", limits.lin);
+        assert!(a_ang <= 1.01 * limits.ang, "rotation {a_ang} > {}", limits.ang);
+        // The cap acted: the clock slowed down from sigma_max on the way.
+        assert!(slowest < 0.95 * p.max_speedup, "slowest sigma {slowest}");
+        // Limits above the path's own peaks leave sigma_max everywhere.
+        let loose = AccelLimits {
+            lin: 2.0 * free_lin,
+            ang: 2.0 * free_ang,
+            ..limits
+        };
+        let table = PathTable::from_dmp_limited(&dmp, &loose);
+        assert!(table.cap.iter().all(|&c| c == p.max_speedup));
+        // No limits: no cap.
+        assert!(PathTable::from_dmp(&dmp).sigma_cap(0.5).is_infinite());
     }
 
     #[test]

@@ -109,6 +109,20 @@ impl PhaseClock {
 
     /// As [`Self::update`] with the bound on `|d sigma / dt|` given ([`phase_accel_bound`]).
     pub fn update_bounded(&mut self, xi: f64, dt: f64, p: &Params, accel_bound: f64) {
+        self.update_capped(xi, dt, p, accel_bound, f64::INFINITY);
+    }
+
+    /// As [`Self::update_bounded`], with the target phase rate kept at or below
+    /// `sigma_cap` ([`crate::path::PathTable::sigma_cap`]; [`SyncLaw::PhaseRate`] only):
+    /// `sigma* = min(clamp(max(xi, 0) + delta, delta, sigma_max), max(sigma_cap, delta))`.
+    pub fn update_capped(
+        &mut self,
+        xi: f64,
+        dt: f64,
+        p: &Params,
+        accel_bound: f64,
+        sigma_cap: f64,
+    ) {
         match p.sync_law {
             SyncLaw::Printed => {
                 // (7) as printed, explicit Euler on tau, kept positive.
@@ -127,9 +141,15 @@ impl PhaseClock {
             }
             SyncLaw::PhaseRate => {
                 let sigma = self.sigma();
-                let target = (xi.max(0.0) + p.delta).clamp(p.delta, p.max_speedup);
+                let target = (xi.max(0.0) + p.delta)
+                    .clamp(p.delta, p.max_speedup)
+                    .min(sigma_cap.max(p.delta));
                 let rate = (p.a_tau * (target - sigma)).clamp(-accel_bound, accel_bound);
-                let next = (sigma + dt * rate).clamp(p.delta, p.max_speedup);
+                // The cap is followed as closely as the bound allows (the first-order
+                // approach alone would lag it by `sigma_dot / a_tau`).
+                let next = (sigma + dt * rate)
+                    .clamp(p.delta, p.max_speedup)
+                    .min(sigma_cap.max(p.delta).max(sigma - dt * accel_bound));
                 let sigma_dot = (next - sigma) / dt;
                 self.tau_dot = (self.tau_s / next - self.tau) / dt;
                 self.s_dot = sigma_dot / self.tau_s;
