@@ -89,7 +89,8 @@ def _demos(rows: list[dict[str, Any]]) -> str:
 
 def _bounds(rows: list[dict[str, Any]]) -> str:
     return (
-        f"energy <= {max(r['energy_balance_max_J'] for r in rows):.4f} J, feedforward <= "
+        f"energy <= {max(r['energy_balance_max_J'] for r in rows):.4f} J "
+        f"({max(r['energy_balance_with_unmodelled_J'] for r in rows):.4f} with the gripper's wrench counted), feedforward <= "
         f"{max(r['peak_feedforward_N'] for r in rows):.1f} N / {max(r['peak_feedforward_Nm'] for r in rows):.2f} N m"
     )
 

@@ -94,6 +94,33 @@ def test_other_arm_loads_and_runs() -> None:
     assert res.spec.n_arm == 6
     assert np.isfinite(res.robot_p).all()
     assert m["energy_balance_max_J"] <= 0.01
+    # The 6-DoF arm has nothing beyond its joints: Pinocchio's model explains every
+    # generalised force MuJoCo applied, to rounding (the person pushes it meanwhile).
+    assert np.abs(res.person_wrench).max() > 1.0
+    assert m["peak_unmodelled_N"] < 1e-6 and m["peak_unmodelled_Nm"] < 1e-6, (m["peak_unmodelled_N"], m["peak_unmodelled_Nm"])
+
+
+def test_the_unmodelled_wrench_is_the_grippers(short_run: tuple[dict, Path]) -> None:
+    """On the LWR4+ the model locks the gripper's fingers; in MuJoCo they are a position
+    servo that the arm's motion and the gripper's toggles shake. Their reaction on the
+    wrist is what the model leaves unexplained: large just after the gripper toggles
+    (seed 3: 0.98 N after the release at the first cue), small while the fingers rest."""
+    m, out = short_run
+    log = np.load(out / "log.npz")
+    um = np.linalg.norm(log["unmodelled_wrench"][:, :3], axis=1)
+    grip = log["gripper_closed"]
+    toggles = np.flatnonzero(np.diff(grip) != 0)
+    assert toggles.size >= 1
+    near = max(um[j : j + 300].max() for j in toggles)
+    assert near > 0.1, near
+    assert um.max() == near  # the largest comes right after a toggle
+    # Away from every toggle, the fingers settled: far smaller than at the toggle.
+    away = np.ones(len(um), dtype=bool)
+    for j in toggles:
+        away[max(0, j - 50) : j + 1000] = False
+    away[:1000] = False
+    assert um[away].size > 1000
+    assert np.median(um[away]) < 0.1 * near, (np.median(um[away]), near)
 
 
 def test_cli_missing_robot_file_is_a_clear_error(tmp_path: Path) -> None:

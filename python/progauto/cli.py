@@ -84,6 +84,7 @@ def _summary(m: dict[str, Any]) -> str:
         "tank_max_J",
         "final_position_error_m",
         "energy_balance_max_J",
+        "energy_balance_with_unmodelled_J",
         "peak_feedforward_N",
         "peak_feedforward_Nm",
         "real_time_factor",
@@ -169,6 +170,7 @@ def _demo(args: argparse.Namespace) -> int:
         ("RMS tracking error (mm)", "rms_tracking_error_m", "{:.2f}"),
         ("robot's final position error (mm)", "final_position_error_m", "{:.2f}"),
         ("energy balance, sum of positive residuals (J)", "energy_balance_max_J", "{:.4f}"),
+        ("the same, the gripper's wrench counted (J)", "energy_balance_with_unmodelled_J", "{:.4f}"),
         ("peak feedforward (N / Nm)", None, None),
         ("simulated / wall time", "real_time_factor", "{:.1f}x"),
     ]

@@ -13,8 +13,12 @@
   ``r_k <= 0`` in continuous time; ``energy_balance_max_J`` is the sum of ``max(r_k, 0)``
   over the run, excluding the steps at which V jumps because a segment starts (the DMP
   reset moves x~ and v~) or the mode changes; those jumps are reported separately
-  (``energy_reset_jumps_J``). What remains is discretisation: the controller holds F_tau
-  for a millisecond while the plant integrates.
+  (``energy_reset_jumps_J``). What remains is discretisation (the controller holds F_tau
+  for a millisecond while the plant integrates) and what the controller's dynamics
+  model leaves out: ``energy_balance_with_unmodelled_J`` is the same sum with the wrench
+  that model does not explain counted as external too (``SimResult.unmodelled_wrench``;
+  on the shipped arm the gripper's fingers, locked in Pinocchio's model and a position
+  servo in MuJoCo), ``peak_unmodelled_N``/``_Nm`` its size.
 """
 
 from __future__ import annotations
@@ -37,9 +41,13 @@ _DWELL = MODES.index("Dwell")
 _FREE = MODES.index("Free")
 
 
-def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
+def energy_residuals(res: "SimResult", *, unmodelled: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Per-step residuals r_k of the discrete energy balance, and a mask of the steps that
-    are kept (no segment start or mode change between k - 1 and k + 1)."""
+    are kept (no segment start or mode change between k - 1 and k + 1).
+
+    ``unmodelled=True`` counts the wrench the controller's dynamics model does not
+    explain (``SimResult.unmodelled_wrench``: on the shipped arm the gripper's fingers) as
+    external as well."""
     log = res.log
     mu_c = res.controller.params.mu_c
     dt = res.step_dt[: len(res.log) - 1] if len(res.step_dt) else res.dt
@@ -47,6 +55,8 @@ def energy_residuals(res: "SimResult") -> tuple[np.ndarray, np.ndarray]:
     v_err = log["v_err"]
     diss = log["dissipation"]
     f_ext = res.external_wrench[: len(V)]
+    if unmodelled and len(res.unmodelled_wrench):
+        f_ext = f_ext + res.unmodelled_wrench[: len(V)]
     n = len(V) - 1
     if n <= 0:
         return np.zeros(0), np.zeros(0, dtype=bool)
@@ -129,6 +139,13 @@ def run_metrics(res: "SimResult") -> dict[str, Any]:
     m["energy_balance_max_J"] = float(np.clip(r[keep], 0.0, None).sum()) if r.size else 0.0
     m["energy_balance_worst_step_J"] = float(r[keep].max()) if keep.any() else 0.0
     m["energy_reset_jumps_J"] = float(np.abs(r[~keep]).sum()) if r.size else 0.0
+    # The same balance with the wrench the controller's model does not explain (the
+    # gripper's fingers on the shipped arm) counted as external, and how large it was.
+    r_u, keep_u = energy_residuals(res, unmodelled=True)
+    m["energy_balance_with_unmodelled_J"] = float(np.clip(r_u[keep_u], 0.0, None).sum()) if r_u.size else 0.0
+    um = res.unmodelled_wrench
+    m["peak_unmodelled_N"] = float(np.linalg.norm(um[:, :3], axis=1).max()) if len(um) else 0.0
+    m["peak_unmodelled_Nm"] = float(np.linalg.norm(um[:, 3:], axis=1).max()) if len(um) else 0.0
     ff = log["feedforward"]
     m["peak_feedforward_N"] = float(np.linalg.norm(ff[:, :3], axis=1).max())
     m["peak_feedforward_Nm"] = float(np.linalg.norm(ff[:, 3:], axis=1).max())

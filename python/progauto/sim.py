@@ -130,6 +130,14 @@ class SimResult:
     joint_torque: NDArray[np.float64]
     controller_torque: NDArray[np.float64]
     step_dt: NDArray[np.float64]
+    unmodelled_wrench: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 6)))
+    """Per step, the task-space wrench the controller's dynamics model does not explain
+    (the Pinocchio model's ``M qacc + C qdot + g`` less the commanded torque, the person's
+    and the constraint forces, mapped with the dynamically consistent inverse): on the
+    shipped arm the gripper's fingers, locked in the model and a position servo in
+    MuJoCo, whose reaction on the wrist no model term carries. Zero to rounding on an
+    arm without moving parts beyond its joints (``tests/test_sim.py``). Not part of
+    ``external_wrench``; the energy balance is reported with and without it."""
 
     def arrays(self) -> dict[str, Any]:
         """The log plus the robot's measured pose, twist and the wrenches, for ``log.npz``."""
@@ -142,6 +150,7 @@ class SimResult:
             "external_wrench": self.external_wrench[:n],
             "joint_torque": self.joint_torque[:n],
             "step_dt": self.step_dt[:n],
+            "unmodelled_wrench": self.unmodelled_wrench[:n],
         }
 
 
@@ -209,6 +218,7 @@ def simulate(
     # A view of the arm's constraint forces when its dofs are consecutive (a copy per step
     # otherwise).
     qc_arm = _contiguous_view(data.qfrc_constraint, arm_dof)
+    qapp_arm = _contiguous_view(data.qfrc_applied, arm_dof)
     faults = config.faults
     drops = sorted(faults.dropped_cycles)
     next_drop = 0
@@ -236,6 +246,11 @@ def simulate(
     ctrl_torques = np.zeros((steps + 1, spec.n_arm))
     dts = np.full(steps + 1, dt)
     external = np.zeros((steps + 1, 6))
+    unmodelled = np.zeros((steps + 1, 6))
+    qd_k = np.zeros(n)
+    gen = np.zeros(n)
+    gen_c = np.zeros(n)
+    qacc_eff = np.zeros(n)
     tau = np.zeros(n)
     fits: list[tuple[float, int]] = []
     fit_dmps: list[Any] = []
@@ -329,6 +344,7 @@ def simulate(
         if not ran and k > 0:
             ctrl_torques[k] = ctrl_torques[k - 1]
         torques[k] = tau
+        np.copyto(qd_k, qd)
         # The loop's own arrays, finite by construction (the core's output plus Pinocchio's
         # g; the operator's validated wrench): the plant's input checks are skipped.
         plant._step_trusted(tau, w_person)
@@ -344,6 +360,22 @@ def simulate(
         if limits:
             # What the torque limits removed is a wrench the controller did not command.
             external[k, :] += external_clip
+        # What the controller's model does not explain: M qacc + C qdot + g (Pinocchio, at
+        # this step's state; qacc the step's own velocity change over dt, which MuJoCo's
+        # implicit integration of the finger servo makes differ from d.qacc) less every
+        # generalised force accounted for (the command, the person's wrench, the
+        # constraint forces).
+        np.subtract(qd_view if qd_view is not None else plant.qd, qd_k, out=qacc_eff)
+        qacc_eff /= step_dt
+        np.matmul(terms.M, qacc_eff, out=gen)
+        np.matmul(terms.C, qd_k, out=gen_c)
+        gen += gen_c
+        gen += terms.g
+        gen -= tau
+        gen -= qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof]
+        if data.nefc:
+            gen -= qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
+        ctrl.task_force(gen, unmodelled[k])
         # (SignalLog.append, inlined; the log's length is set after the loop.)
         row = log_rows[k]
         ctrl.record_into(row)
@@ -424,6 +456,7 @@ def simulate(
         joint_torque=torques[:k_done],
         controller_torque=ctrl_torques[:k_done],
         step_dt=dts[:k_done],
+        unmodelled_wrench=unmodelled[:k_done],
     )
 
 
