@@ -267,7 +267,7 @@ def test_modification_is_penetrated_reentered_relearned(modification_runs: list[
 
 def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> None:
     """The issue's 5 mm between the re-fitted DMP and the modified execution. Measured
-    over seeds 0-4 at 150 s: 2.7-4.2 mm (`python benches/param_study.py modification
+    over seeds 0-4 at 150 s: 2.8-4.1 mm (`python benches/param_study.py modification
     '{}' --seeds 5`). With the synchronisation along v_d (`sync_form="time_offset"`, the
     earlier default) seed 0 took 5.5 mm: the projected lead keeps the DMP closer to the
     person along the modified segment, so the execution it is fitted to is smoother."""
@@ -279,8 +279,9 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
                    "and the bounds break meanwhile")
 def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs: list[dict]) -> None:
     """The issue's bounds hold in every run, also around a modification: not met
-    (measured, seeds 0-4, 150 s: energy residual 0.022-0.071 J, peak feedforward
-    11-35 N and 1.7-7.1 N m, in the cycles after the modification)."""
+    (measured, seeds 0-4, 150 s: energy residual 0.032-0.063 J, 0.022-0.033 J with the
+    gripper's wrench counted; peak feedforward 10-17 N, under the bound since the speed
+    cap along the learned path, and 1.9-7.5 N m, in the cycles after the modification)."""
     for m in modification_runs:
         assert m["energy_balance_max_J"] <= 0.01
         assert m["peak_feedforward_N"] < 20.0
