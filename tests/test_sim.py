@@ -100,6 +100,17 @@ def test_other_arm_loads_and_runs() -> None:
     assert m["peak_unmodelled_N"] < 1e-6 and m["peak_unmodelled_Nm"] < 1e-6, (m["peak_unmodelled_N"], m["peak_unmodelled_Nm"])
 
 
+def test_the_unmodelled_wrench_can_be_skipped() -> None:
+    from progauto.sim import SimConfig, simulate
+    from progauto.robot import load_robot
+
+    spec = load_robot(None)
+    cfg = SimConfig(params=pa.Params(), seed=0, duration_s=2.0, robot=spec, unmodelled_wrench=False)
+    res = simulate(scenarios.pick_and_place_task(spec), cfg)
+    assert res.unmodelled_wrench.shape == (2000, 6)
+    assert not res.unmodelled_wrench.any()
+
+
 def test_the_unmodelled_wrench_is_the_grippers(short_run: tuple[dict, Path]) -> None:
     """On the LWR4+ the model locks the gripper's fingers; in MuJoCo they are a position
     servo that the arm's motion and the gripper's toggles shake. Their reaction on the

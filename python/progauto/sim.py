@@ -103,6 +103,12 @@ class SimConfig:
     gripper_closed_at_start: bool = True
     stop_after_autonomous_cycles: Optional[int] = None
     faults: Faults = field(default_factory=Faults)
+    unmodelled_wrench: bool = True
+    """Record ``SimResult.unmodelled_wrench`` (the energy balance with the gripper's wrench
+    counted needs it). It costs about 50 us a step (NumPy on tiny arrays; 330 against
+    280 us a step, 15 s pick-and-place, on the 2-core Intel Xeon 2.0 GHz VM of
+    BENCHMARKS.md, which measured the loop with it); False skips it and leaves the array
+    zero."""
 
 
 @dataclass
@@ -251,6 +257,7 @@ def simulate(
     gen = np.zeros(n)
     gen_c = np.zeros(n)
     qacc_eff = np.zeros(n)
+    track_unmodelled = bool(config.unmodelled_wrench)
     tau = np.zeros(n)
     fits: list[tuple[float, int]] = []
     fit_dmps: list[Any] = []
@@ -344,7 +351,8 @@ def simulate(
         if not ran and k > 0:
             ctrl_torques[k] = ctrl_torques[k - 1]
         torques[k] = tau
-        np.copyto(qd_k, qd)
+        if track_unmodelled:
+            np.copyto(qd_k, qd)
         # The loop's own arrays, finite by construction (the core's output plus Pinocchio's
         # g; the operator's validated wrench): the plant's input checks are skipped.
         plant._step_trusted(tau, w_person)
@@ -360,22 +368,23 @@ def simulate(
         if limits:
             # What the torque limits removed is a wrench the controller did not command.
             external[k, :] += external_clip
-        # What the controller's model does not explain: M qacc + C qdot + g (Pinocchio, at
-        # this step's state; qacc the step's own velocity change over dt, which MuJoCo's
-        # implicit integration of the finger servo makes differ from d.qacc) less every
-        # generalised force accounted for (the command, the person's wrench, the
-        # constraint forces).
-        np.subtract(qd_view if qd_view is not None else plant.qd, qd_k, out=qacc_eff)
-        qacc_eff /= step_dt
-        np.matmul(terms.M, qacc_eff, out=gen)
-        np.matmul(terms.C, qd_k, out=gen_c)
-        gen += gen_c
-        gen += terms.g
-        gen -= tau
-        gen -= qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof]
-        if data.nefc:
-            gen -= qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
-        ctrl.task_force(gen, unmodelled[k])
+        if track_unmodelled:
+            # What the controller's model does not explain: M qacc + C qdot + g (Pinocchio, at
+            # this step's state; qacc the step's own velocity change over dt, which MuJoCo's
+            # implicit integration of the finger servo makes differ from d.qacc) less every
+            # generalised force accounted for (the command, the person's wrench, the
+            # constraint forces).
+            np.subtract(qd_view if qd_view is not None else plant.qd, qd_k, out=qacc_eff)
+            qacc_eff /= step_dt
+            np.matmul(terms.M, qacc_eff, out=gen)
+            np.matmul(terms.C, qd_k, out=gen_c)
+            gen += gen_c
+            gen += terms.g
+            gen -= tau
+            gen -= qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof]
+            if data.nefc:
+                gen -= qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
+            ctrl.task_force(gen, unmodelled[k])
         # (SignalLog.append, inlined; the log's length is set after the loop.)
         row = log_rows[k]
         ctrl.record_into(row)
