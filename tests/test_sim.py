@@ -168,6 +168,21 @@ def test_cli_runs_on_the_named_ee_site(tmp_path: Path) -> None:
     assert (out / "metrics.json").exists()
 
 
+def test_cli_demo_writes_the_comparison(tmp_path: Path) -> None:
+    """The README's main job, shortened: both variants, the side-by-side figure and table."""
+    out = tmp_path / "demo"
+    r = _cli("demo", "--out", str(out), "--duration", "6", "--no-progress")
+    assert r.returncode == 0, r.stderr
+    table = (out / "comparison.md").read_text()
+    assert "| metric | with fixtures | without fixtures |" in table
+    assert "the same, the gripper's wrench counted (J)" in table
+    assert (out / "comparison.png").stat().st_size > 10_000
+    for sub in ("fixtures", "no-fixtures"):
+        m = json.loads((out / sub / "metrics.json").read_text())
+        assert m["energy_balance_with_unmodelled_J"] is not None
+        assert (out / sub / "log.npz").exists()
+
+
 def test_cli_operator_parameter_out_of_range() -> None:
     r = _cli("run", "pick-and-place", "--hand-stiffness", "-5", "--duration", "1", "--no-progress")
     assert r.returncode == 2
