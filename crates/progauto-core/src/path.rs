@@ -169,8 +169,16 @@ impl PathTable {
         );
         let s = 1.0 / tau_s;
         let allow = |a_lin: f64, a_ang: f64| {
-            let b_lin = if a_lin > 0.0 { (limits.lin / a_lin).sqrt() } else { f64::INFINITY };
-            let b_ang = if a_ang > 0.0 { (limits.ang / a_ang).sqrt() } else { f64::INFINITY };
+            let b_lin = if a_lin > 0.0 {
+                (limits.lin / a_lin).sqrt()
+            } else {
+                f64::INFINITY
+            };
+            let b_ang = if a_ang > 0.0 {
+                (limits.ang / a_ang).sqrt()
+            } else {
+                f64::INFINITY
+            };
             let b = limits.sigma_max.min(b_lin).min(b_ang);
             if b.is_nan() {
                 limits.sigma_max
@@ -444,8 +452,16 @@ mod tests {
         let table = PathTable::from_dmp_limited(&dmp, &limits);
         let (a_lin, a_ang, slowest) = drive(&dmp, Some(&table), &p);
         // Within the limits (1 % for the table's 20 ms blocks and the rollout step).
-        assert!(a_lin <= 1.01 * limits.lin, "translation {a_lin} > {}", limits.lin);
-        assert!(a_ang <= 1.01 * limits.ang, "rotation {a_ang} > {}", limits.ang);
+        assert!(
+            a_lin <= 1.01 * limits.lin,
+            "translation {a_lin} > {}",
+            limits.lin
+        );
+        assert!(
+            a_ang <= 1.01 * limits.ang,
+            "rotation {a_ang} > {}",
+            limits.ang
+        );
         // The cap acted: the clock slowed down from sigma_max on the way.
         assert!(slowest < 0.95 * p.max_speedup, "slowest sigma {slowest}");
         // Limits above the path's own peaks leave sigma_max everywhere.
