@@ -45,16 +45,10 @@ def main() -> None:
         _, results = scenarios.run_sync_comparison(seed=args.seed, duration_s=args.duration or 70.0)
         res = results[args.variant]
         label = f"sync-comparison {args.variant}, seed {args.seed}"
-    dt = res.dt
-    log = res.log
     r, keep = energy_residuals(res)
     r_u, _ = energy_residuals(res, unmodelled=True)
+    r_mid, _ = energy_residuals(res, unmodelled=True, midpoint_supply=True)
     n = len(r)
-    v_err = log["v_err"]
-    f_ext = res.external_wrench[:n] + res.unmodelled_wrench[:n]
-    # r_u with the supply at the step's mean relative twist instead of its start.
-    r_mid = r_u + np.einsum("ij,ij->i", v_err[:n], f_ext) * dt
-    r_mid -= 0.5 * np.einsum("ij,ij->i", v_err[:n] + v_err[1 : n + 1], f_ext) * dt
 
     def pos(x: np.ndarray, block: int = 1) -> float:
         x = np.where(keep, x, 0.0)

@@ -101,14 +101,18 @@ def test_other_arm_loads_and_runs() -> None:
 
 
 def test_the_unmodelled_wrench_can_be_skipped() -> None:
-    from progauto.sim import SimConfig, simulate
+    from progauto.metrics import run_metrics
     from progauto.robot import load_robot
+    from progauto.sim import SimConfig, simulate
 
     spec = load_robot(None)
     cfg = SimConfig(params=pa.Params(), seed=0, duration_s=2.0, robot=spec, unmodelled_wrench=False)
     res = simulate(scenarios.pick_and_place_task(spec), cfg)
     assert res.unmodelled_wrench.shape == (2000, 6)
     assert not res.unmodelled_wrench.any()
+    m = run_metrics(res)
+    assert m["energy_balance_with_unmodelled_J"] is None and m["peak_unmodelled_N"] is None
+    assert m["energy_balance_max_J"] is not None
 
 
 def test_the_unmodelled_wrench_is_the_grippers(short_run: tuple[dict, Path]) -> None:

@@ -41,13 +41,18 @@ _DWELL = MODES.index("Dwell")
 _FREE = MODES.index("Free")
 
 
-def energy_residuals(res: "SimResult", *, unmodelled: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def energy_residuals(
+    res: "SimResult", *, unmodelled: bool = False, midpoint_supply: bool = False
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-step residuals r_k of the discrete energy balance, and a mask of the steps that
     are kept (no segment start or mode change between k - 1 and k + 1).
 
     ``unmodelled=True`` counts the wrench the controller's dynamics model does not
     explain (``SimResult.unmodelled_wrench``: on the shipped arm the gripper's fingers) as
-    external as well."""
+    external as well. ``midpoint_supply=True`` evaluates the supply with the step's mean
+    relative twist ``(v~_k + v~_(k+1)) / 2`` instead of ``v~_k`` (a second-order
+    quadrature of the same integral; diagnostics, ``benches/energy_analysis.py``: the
+    metric is DESIGN.md's left-point form)."""
     log = res.log
     mu_c = res.controller.params.mu_c
     dt = res.step_dt[: len(res.log) - 1] if len(res.step_dt) else res.dt
@@ -60,7 +65,8 @@ def energy_residuals(res: "SimResult", *, unmodelled: bool = False) -> tuple[np.
     n = len(V) - 1
     if n <= 0:
         return np.zeros(0), np.zeros(0, dtype=bool)
-    r = (V[1:] - V[:-1]) - np.einsum("ij,ij->i", v_err[:-1], f_ext[:-1]) * dt + (1 - 1 / mu_c) * diss[:-1] * dt
+    v_sup = 0.5 * (v_err[:-1] + v_err[1:]) if midpoint_supply else v_err[:-1]
+    r = (V[1:] - V[:-1]) - np.einsum("ij,ij->i", v_sup, f_ext[:-1]) * dt + (1 - 1 / mu_c) * diss[:-1] * dt
     mode = log["mode"]
     seg = log["segment"]
     cyc = log["cycle"]
@@ -141,11 +147,17 @@ def run_metrics(res: "SimResult") -> dict[str, Any]:
     m["energy_reset_jumps_J"] = float(np.abs(r[~keep]).sum()) if r.size else 0.0
     # The same balance with the wrench the controller's model does not explain (the
     # gripper's fingers on the shipped arm) counted as external, and how large it was.
-    r_u, keep_u = energy_residuals(res, unmodelled=True)
-    m["energy_balance_with_unmodelled_J"] = float(np.clip(r_u[keep_u], 0.0, None).sum()) if r_u.size else 0.0
+    # None when the run did not record it (SimConfig(unmodelled_wrench=False)).
     um = res.unmodelled_wrench
-    m["peak_unmodelled_N"] = float(np.linalg.norm(um[:, :3], axis=1).max()) if len(um) else 0.0
-    m["peak_unmodelled_Nm"] = float(np.linalg.norm(um[:, 3:], axis=1).max()) if len(um) else 0.0
+    if res.unmodelled_tracked and len(um):
+        r_u, keep_u = energy_residuals(res, unmodelled=True)
+        m["energy_balance_with_unmodelled_J"] = float(np.clip(r_u[keep_u], 0.0, None).sum()) if r_u.size else 0.0
+        m["peak_unmodelled_N"] = float(np.linalg.norm(um[:, :3], axis=1).max())
+        m["peak_unmodelled_Nm"] = float(np.linalg.norm(um[:, 3:], axis=1).max())
+    else:
+        m["energy_balance_with_unmodelled_J"] = None
+        m["peak_unmodelled_N"] = None
+        m["peak_unmodelled_Nm"] = None
     ff = log["feedforward"]
     m["peak_feedforward_N"] = float(np.linalg.norm(ff[:, :3], axis=1).max())
     m["peak_feedforward_Nm"] = float(np.linalg.norm(ff[:, 3:], axis=1).max())

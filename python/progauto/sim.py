@@ -144,6 +144,8 @@ class SimResult:
     MuJoCo, whose reaction on the wrist no model term carries. Zero to rounding on an
     arm without moving parts beyond its joints (``tests/test_sim.py``). Not part of
     ``external_wrench``; the energy balance is reported with and without it."""
+    unmodelled_tracked: bool = False
+    """Whether ``unmodelled_wrench`` was recorded (``SimConfig.unmodelled_wrench``)."""
 
     def arrays(self) -> dict[str, Any]:
         """The log plus the robot's measured pose, twist and the wrenches, for ``log.npz``."""
@@ -466,6 +468,7 @@ def simulate(
         controller_torque=ctrl_torques[:k_done],
         step_dt=dts[:k_done],
         unmodelled_wrench=unmodelled[:k_done],
+        unmodelled_tracked=track_unmodelled,
     )
 
 
