@@ -1000,6 +1000,49 @@ def test_task_force_needs_a_step_robot_call_first() -> None:
         Controller().task_force(np.zeros(7))
 
 
+@pytest.mark.parametrize("n", [6, 7])
+def test_unmodelled_wrench_is_the_model_residual_mapped_to_the_tool(n: int) -> None:
+    """Controller.unmodelled_wrench against NumPy: J_bar^T (M (qd+ - qd)/dt + C qd - tau
+    - applied - constraint) with the M, C, qd and applied torque of the last step_robot;
+    zero for a plant that is the model."""
+    rng = np.random.default_rng(n)
+    a = rng.normal(size=(n, n))
+    m = a @ a.T + n * np.eye(n)
+    c = rng.normal(size=(n, n)) * 0.1
+    j = rng.normal(size=(6, n))
+    jd = rng.normal(size=(6, n)) * 0.1
+    qd = rng.normal(size=n) * 0.1
+    segs = task()
+    x = Controller()
+    x.load_skill_json(skill_text())
+    tau = np.zeros(n)
+    with pytest.raises(StateError, match="step_robot"):
+        x.unmodelled_wrench(qd, DT)
+    x.step_robot(DT, segs[0].p0, segs[0].q0, np.zeros(6), m, c, j, jd, qd, tau)
+    x.start_teaching(2)
+    x.step_robot(DT, segs[0].p0, segs[0].q0, np.array([2.0, 0, 1, 0, 0.05, 0]), m, c, j, jd, qd, tau)
+    j_bar = task_space(m, c, j, jd, qd).j_bar
+    applied, constraint = rng.normal(size=n), rng.normal(size=n)
+    # The model's own semi-implicit step under every known force: nothing unexplained.
+    qd_next = qd + DT * np.linalg.solve(m, tau + applied + constraint - c @ qd)
+    f0 = x.unmodelled_wrench(qd_next, DT, applied, constraint)
+    assert np.abs(f0).max() < 1e-9
+    # A torque the model lacks shows at the tool as J_bar^T of it.
+    extra = rng.normal(size=n)
+    qd_next = qd + DT * np.linalg.solve(m, tau + applied + extra - c @ qd)
+    out = np.full(6, np.nan)
+    assert x.unmodelled_wrench(qd_next, DT, applied, None, out) is None
+    np.testing.assert_allclose(out, j_bar.T @ extra, atol=1e-8)
+    with pytest.raises(ShapeError, match="q_dot_next"):
+        x.unmodelled_wrench(np.zeros(n + 1), DT)
+    with pytest.raises(ShapeError, match="constraint"):
+        x.unmodelled_wrench(qd_next, DT, None, np.zeros(3))
+    with pytest.raises(ValueError, match="q_dot_next"):
+        x.unmodelled_wrench(np.full(n, np.nan), DT)
+    with pytest.raises(ValueError, match="dt"):
+        x.unmodelled_wrench(qd_next, 0.0)
+
+
 def test_quaternion_error_and_storage_rate() -> None:
     q = qexp(np.array([0.1, 0.2, 0.3]))
     qd = qexp(np.array([-0.2, 0.1, 0.0]))

@@ -255,10 +255,6 @@ def simulate(
     dts = np.full(steps + 1, dt)
     external = np.zeros((steps + 1, 6))
     unmodelled = np.zeros((steps + 1, 6))
-    qd_k = np.zeros(n)
-    gen = np.zeros(n)
-    gen_c = np.zeros(n)
-    qacc_eff = np.zeros(n)
     track_unmodelled = bool(config.unmodelled_wrench)
     tau = np.zeros(n)
     fits: list[tuple[float, int]] = []
@@ -294,6 +290,7 @@ def simulate(
     q_view, qd_view = plant._qpos_view, plant._qvel_view
     log_rows, log_time = log.rows, log.time
     op_step, dyn_compute, step_robot = op.step, dyn.compute, ctrl.step_robot
+    unmodelled_wrench = ctrl.unmodelled_wrench
     wall0 = time.perf_counter()
     k_done = 0
     for k in range(steps):
@@ -353,8 +350,6 @@ def simulate(
         if not ran and k > 0:
             ctrl_torques[k] = ctrl_torques[k - 1]
         torques[k] = tau
-        if track_unmodelled:
-            np.copyto(qd_k, qd)
         # The loop's own arrays, finite by construction (the core's output plus Pinocchio's
         # g; the operator's validated wrench): the plant's input checks are skipped.
         plant._step_trusted(tau, w_person)
@@ -370,23 +365,19 @@ def simulate(
         if limits:
             # What the torque limits removed is a wrench the controller did not command.
             external[k, :] += external_clip
-        if track_unmodelled:
+        if track_unmodelled and ran:
             # What the controller's model does not explain: M qacc + C qdot + g (Pinocchio, at
             # this step's state; qacc the step's own velocity change over dt, which MuJoCo's
             # implicit integration of the finger servo makes differ from d.qacc) less every
             # generalised force accounted for (the command, the person's wrench, the
-            # constraint forces).
-            np.subtract(qd_view if qd_view is not None else plant.qd, qd_k, out=qacc_eff)
-            qacc_eff /= step_dt
-            np.matmul(terms.M, qacc_eff, out=gen)
-            np.matmul(terms.C, qd_k, out=gen_c)
-            gen += gen_c
-            gen += terms.g
-            gen -= tau
-            gen -= qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof]
-            if data.nefc:
-                gen -= qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
-            ctrl.task_force(gen, unmodelled[k])
+            # constraint forces); one core call (Controller.unmodelled_wrench).
+            unmodelled_wrench(
+                qd_view if qd_view is not None else plant.qd,
+                step_dt,
+                qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof],
+                (qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]) if data.nefc else None,
+                unmodelled[k],
+            )
         # (SignalLog.append, inlined; the log's length is set after the loop.)
         row = log_rows[k]
         ctrl.record_into(row)

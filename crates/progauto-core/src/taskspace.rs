@@ -191,6 +191,26 @@ mod tests {
     }
 
     #[test]
+    fn model_residual_is_the_unmodelled_torque() {
+        let mut s = 11u64;
+        let a = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
+        let m = a * a.transpose() + SMatrix::<f64, 7, 7>::identity();
+        let c = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
+        let qd = SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s));
+        let tau = SVector::<f64, 7>::from_fn(|_, _| 10.0 * rnd(&mut s));
+        let extra = SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s));
+        let dt = 1e-3;
+        let minv = m.try_inverse().unwrap();
+        // A semi-implicit step of the model itself: nothing unexplained.
+        let qd_next = qd + dt * minv * (tau - c * qd);
+        assert!(model_residual(&m, &c, &qd, &qd_next, dt, &tau).norm() < 1e-9);
+        // A plant with a torque the model lacks: the residual is that torque.
+        let qd_next = qd + dt * minv * (tau + extra - c * qd);
+        let r = model_residual(&m, &c, &qd, &qd_next, dt, &tau);
+        assert!((r - extra).norm() < 1e-9, "{r} vs {extra}");
+    }
+
+    #[test]
     fn singular_jacobian_gives_finite_flagged_result() {
         let m = SMatrix::<f64, 6, 6>::identity();
         let mut j = SMatrix::<f64, 6, 6>::identity();
@@ -318,6 +338,30 @@ impl<const N: usize> TaskSpace<N> {
     pub fn task_force(&self, tau: &SVector<f64, N>) -> Vector6<f64> {
         self.j_bar.transpose() * tau
     }
+}
+
+/// What the rigid-body model does not explain over one step of a plant, in joint space:
+///
+/// ```text
+/// r = M (q-dot_+ - q-dot) / dt + C q-dot - tau
+/// ```
+///
+/// with `M`, `C` and `q-dot` those of the step's start, `q-dot_+` the velocity at its
+/// end (the finite-difference acceleration is what a semi-implicit integrator applied)
+/// and `tau` every generalised force the caller knows of apart from gravity (the command
+/// without its gravity compensation, the applied and constraint forces): gravity is
+/// compensated with the model's own `g`, so it cancels. Zero when the plant is the model;
+/// map it with [`TaskSpace::task_force`] for the wrench at the tool.
+#[must_use]
+pub fn model_residual<const N: usize>(
+    m: &SMatrix<f64, N, N>,
+    c: &SMatrix<f64, N, N>,
+    q_dot: &SVector<f64, N>,
+    q_dot_next: &SVector<f64, N>,
+    dt: f64,
+    tau: &SVector<f64, N>,
+) -> SVector<f64, N> {
+    m * ((q_dot_next - q_dot) / dt) + c * q_dot - tau
 }
 
 #[cfg(test)]

@@ -1478,6 +1478,48 @@ struct PyController {
     last_clipped: bool,
     /// Null-space rest posture (n entries used), if set.
     posture: Option<([f64; 7], usize)>,
+    /// `M`, `C`, `q-dot` and the applied torque of the last `step_robot`, column-major,
+    /// `n` entries used (0 before the first), for `unmodelled_wrench`.
+    last_joint: LastJoint,
+}
+
+/// The joint-space inputs and output of the last `step_robot` (7 joints at most).
+#[derive(Clone, Copy)]
+struct LastJoint {
+    n: usize,
+    m: [f64; 49],
+    c: [f64; 49],
+    qd: [f64; 7],
+    tau: [f64; 7],
+}
+
+impl LastJoint {
+    const EMPTY: LastJoint = LastJoint {
+        n: 0,
+        m: [0.0; 49],
+        c: [0.0; 49],
+        qd: [0.0; 7],
+        tau: [0.0; 7],
+    };
+
+    fn set<const N: usize>(&mut self, x: &JointInputs<N>, tau: &SVector<f64, N>) {
+        self.n = N;
+        self.m[..N * N].copy_from_slice(x.m.as_slice());
+        self.c[..N * N].copy_from_slice(x.c.as_slice());
+        self.qd[..N].copy_from_slice(x.qd.as_slice());
+        self.tau[..N].copy_from_slice(tau.as_slice());
+    }
+
+    /// `model_residual` at the stored step; `known` is added to the stored torque.
+    fn residual<const N: usize>(&self, qd_next: &[f64], dt: f64, known: &[f64]) -> SVector<f64, N> {
+        let m = SMatrix::<f64, N, N>::from_column_slice(&self.m[..N * N]);
+        let c = SMatrix::<f64, N, N>::from_column_slice(&self.c[..N * N]);
+        let qd = SVector::<f64, N>::from_column_slice(&self.qd[..N]);
+        let qn = SVector::<f64, N>::from_column_slice(&qd_next[..N]);
+        let tau = SVector::<f64, N>::from_column_slice(&self.tau[..N])
+            + SVector::<f64, N>::from_column_slice(&known[..N]);
+        core::taskspace::model_residual(&m, &c, &qd, &qn, dt, &tau)
+    }
 }
 
 impl PyController {
@@ -1576,6 +1618,7 @@ impl PyController {
             self.last_ts7 = Some(with_dofs::<N, 7>(&ts));
             self.last_ts6 = None;
         }
+        self.last_joint.set(x, &applied);
         fill(&mut rw, applied.as_slice());
         Ok(())
     }
@@ -1599,6 +1642,7 @@ impl PyController {
             last_clip: Vector6::zeros(),
             last_clipped: false,
             posture: None,
+            last_joint: LastJoint::EMPTY,
         })
     }
 
@@ -1841,6 +1885,67 @@ impl PyController {
                     "`task_force` needs a previous step_robot() call".into(),
                 ));
             }
+        };
+        match out {
+            Some(o) => {
+                write_out(py, o, "out", f.as_slice())?;
+                Ok(None)
+            }
+            None => Ok(Some(arr1(py, f.as_slice()))),
+        }
+    }
+
+    /// The task-space wrench the dynamics model of the last :meth:`step_robot` does not
+    /// explain over the plant's step that followed it (the closed loop's energy
+    /// bookkeeping; ``progauto.sim``):
+    ///
+    /// ``F_u = J_bar^T (M (q_dot_next - q_dot) / dt + C q_dot - tau - applied - constraint)``
+    ///
+    /// with ``M``, ``C``, ``q_dot`` and the applied torque ``tau`` (after the torque
+    /// limits; gravity compensation excluded, as it cancels against the model's ``g``)
+    /// those :meth:`step_robot` used, ``q_dot_next`` (n,) the velocity after the plant's
+    /// step, ``dt`` the step's length, ``applied`` and ``constraint`` (n,) optional further
+    /// generalised forces the plant applied (e.g. MuJoCo's ``qfrc_applied`` and
+    /// ``qfrc_constraint`` of the arm's dofs). Written into ``out`` (6,) when given, else
+    /// returned.
+    #[pyo3(signature = (q_dot_next, dt, applied=None, constraint=None, out=None))]
+    fn unmodelled_wrench<'py>(
+        &self,
+        py: Python<'py>,
+        q_dot_next: &Bound<'py, PyAny>,
+        #[pyo3(from_py_with = dt_from_py)] dt: f64,
+        applied: Option<&Bound<'py, PyAny>>,
+        constraint: Option<&Bound<'py, PyAny>>,
+        out: Option<&Bound<'py, PyAny>>,
+    ) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
+        core_check_dt(py, dt)?;
+        let lj = &self.last_joint;
+        let n = lj.n;
+        if n == 0 || (self.last_ts6.is_none() && self.last_ts7.is_none()) {
+            return Err(raise(
+                py,
+                "StateError",
+                "`unmodelled_wrench` needs a previous step_robot() call".into(),
+            ));
+        }
+        let mut qn = [0.0; 7];
+        read_vec(py, q_dot_next, "q_dot_next", &mut qn[..n])?;
+        core::error::check_finite("q_dot_next", &qn[..n]).map_err(|e| to_py(py, e))?;
+        let mut known = [0.0; 7];
+        let mut extra = [0.0; 7];
+        for (arg, name) in [(applied, "applied"), (constraint, "constraint")] {
+            if let Some(a) = arg {
+                read_vec(py, a, name, &mut extra[..n])?;
+                core::error::check_finite(name, &extra[..n]).map_err(|e| to_py(py, e))?;
+                for i in 0..n {
+                    known[i] += extra[i];
+                }
+            }
+        }
+        let f: Vector6<f64> = match (&self.last_ts6, &self.last_ts7) {
+            (Some(ts), _) => ts.task_force(&lj.residual::<6>(&qn, dt, &known)),
+            (None, Some(ts)) => ts.task_force(&lj.residual::<7>(&qn, dt, &known)),
+            (None, None) => unreachable!("checked above"),
         };
         match out {
             Some(o) => {
