@@ -208,10 +208,16 @@ def profile_run(duration: float) -> dict[str, Any]:
     timers = _Timers()
     dyn = _timed_subclass(sim_mod.Dynamics, {"compute": "Dynamics.compute"}, timers)
     op = _timed_subclass(sim_mod.Operator, {"step": "Operator.step"}, timers)
-    plant = _timed_subclass(
+    timed_plant = _timed_subclass(
         # The loop calls Plant._step_trusted (Plant.step without its input checks).
         sim_mod.Plant, {"wrist_wrench": "Plant.wrist_wrench", "_step_trusted": "Plant.step"}, timers
     )
+    plants: list[Any] = []
+
+    def plant(*a: Any, **k: Any) -> Any:
+        pl = timed_plant(*a, **k)
+        plants.append(pl)
+        return pl
     real_ctrl = sim_mod.Controller
 
     def make_ctrl(params: Any = None) -> _ControllerProxy:
@@ -279,10 +285,18 @@ def profile_run(duration: float) -> dict[str, Any]:
         "p99_us": None,
         "max_us": None,
     }
+    # MuJoCo's own timer of mj_step (mj_step1 + mj_step2, which the plant calls): the part
+    # of "Plant.step" no Python change removes.
+    import mujoco
+
+    tm = plants[-1].data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)]
+    mj_step_us = float(tm.duration) / max(int(tm.number), 1) * 1e6
     return {
         "duration_s": duration,
         "steps": steps,
         "loop_wall_s": res.wall_time_s,
+        "mujoco_step_us": mj_step_us,
+        "mujoco_step_calls": int(tm.number),
         "us_per_step": loop_ns / steps / 1e3,
         "real_time_factor_instrumented": float(m["real_time_factor"]),
         "parts": parts,
@@ -856,6 +870,13 @@ def markdown(data: dict[str, Any]) -> str:
             ],
         )
         md += "\n\n"
+        if pr.get("mujoco_step_us"):
+            us = pr["mujoco_step_us"]
+            md += (
+                f"MuJoCo's own time in `mj_step` (its `data.timer[mjTIMER_STEP]`, {pr['mujoco_step_calls']} steps): "
+                f"**{us:.1f} us a step**, part of Plant.step above: with everything else free the loop "
+                f"could run at most {1e3 / us:.0f}x real time on this machine.\n\n"
+            )
     return md
 
 

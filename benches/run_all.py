@@ -876,6 +876,13 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
                     if ctrl.get("share", 1.0) < 0.25
                     else "."
                 )
+                + (
+                    f" MuJoCo's own `mj_step` (its timer) takes {pr['mujoco_step_us']:.0f} us a step in the loop: "
+                    f"with every other part free the loop could run at most {1e3 / pr['mujoco_step_us']:.0f}x real "
+                    "time on this machine."
+                    if pr.get("mujoco_step_us")
+                    else ""
+                )
                 + "\n\n"
             )
     mem = cl.get("memory")
