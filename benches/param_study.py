@@ -10,6 +10,7 @@ Usage::
     python benches/param_study.py sync-comparison '{}' --seeds 10   # --timing 0.2: 20 % timing variation;
         # --operator '{"rest_yield": 0}': the earlier simulated person
     python benches/param_study.py pick-and-place '{}' --noise 1.0 --seeds 5 --timing 0.05 --fixtures-only
+    python benches/param_study.py pick-and-place '{}' --segment-duration 5.5   # the paper's pace
 
 Prints one line per group (median [min, max] of the demonstrations to autonomy over the
 seeds that reached it, (reached/seeds); the worst energy residual and feedforward) or per
@@ -34,18 +35,19 @@ def _params(kw: dict[str, Any]) -> Any:
     return Params(**kw)
 
 
-def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float]) -> dict[str, Any]:
+def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float, float]) -> dict[str, Any]:
     from progauto import scenarios
     from progauto.metrics import run_metrics
     from progauto.operator import OperatorParams
     from progauto.robot import load_robot
     from progauto.sim import SimConfig, simulate
 
-    fixtures, seed, timing, duration, kw, noise = job
+    fixtures, seed, timing, duration, kw, noise, segment_s = job
     op = replace(OperatorParams(), timing_std=timing)
     if noise == 0.0:
         m, _ = scenarios.run_pick_and_place(
-            fixtures=fixtures, seed=seed, duration_s=duration, operator=op, params=_params(kw)
+            fixtures=fixtures, seed=seed, duration_s=duration, operator=op, params=_params(kw),
+            segment_duration_s=segment_s,
         )
     else:
         spec = load_robot(None)
@@ -54,7 +56,7 @@ def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float]) 
             params=prm, operator=op, seed=seed, duration_s=duration, robot=spec,
             force_noise_std_n=noise, torque_noise_std_nm=0.05 * noise, filter_cutoff_hz=30.0,
         )  # fmt: skip
-        m = run_metrics(simulate(scenarios.pick_and_place_task(spec), cfg))
+        m = run_metrics(simulate(scenarios.pick_and_place_task(spec, segment_duration_s=segment_s), cfg))
     return {"fixtures": fixtures, "seed": seed, "timing": timing, **m}
 
 
@@ -105,16 +107,26 @@ def main() -> None:
     ap.add_argument("--fixtures-only", action="store_true")
     ap.add_argument("--operator", default="{}", help='sync-comparison: OperatorParams overrides as JSON, e.g. \'{"rest_yield": 0}\'')
     ap.add_argument("--noise", type=float, default=0.0, help="wrist force noise, N (30 Hz filter)")
+    ap.add_argument("--segment-duration", type=float, default=4.5, help="pick-and-place: the person's segment duration, s (default 4.5; the paper's pace 5.5)")
     args = ap.parse_args()
     kw = json.loads(args.params)
     t0 = time.time()
-    print(f"{args.scenario}, params {kw}, seeds 0-{args.seeds - 1}" + (f", noise {args.noise} N" if args.noise else ""))
+    print(
+        f"{args.scenario}, params {kw}, seeds 0-{args.seeds - 1}"
+        + (f", noise {args.noise} N" if args.noise else "")
+        + (f", segments of {args.segment_duration:g} s" if args.scenario == "pick-and-place" else "")
+    )
     with ProcessPoolExecutor(2) as ex:
         if args.scenario == "pick-and-place":
             duration = args.duration or 90.0
             timings = args.timing or [0.0, 0.05]
             fixtures = (True,) if args.fixtures_only else (True, False)
-            jobs = [(f, s, tm, duration, kw, args.noise) for f in fixtures for tm in timings for s in range(args.seeds)]
+            jobs = [
+                (f, s, tm, duration, kw, args.noise, args.segment_duration)
+                for f in fixtures
+                for tm in timings
+                for s in range(args.seeds)
+            ]
             rows = list(ex.map(_pick_and_place, jobs))
             for f in fixtures:
                 for tm in timings:

@@ -193,6 +193,23 @@ def test_cli_operator_parameter_out_of_range() -> None:
     assert "hand_stiffness" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_segment_duration_sets_the_persons_pace() -> None:
+    """run_pick_and_place(segment_duration_s=...) (``--segment-duration``): the same
+    person (seed) cues the end of the first segment later by about the added second
+    (scaled by their per-repetition timing factor, exp(0.05 N))."""
+    cue = {}
+    for sd in (4.5, 5.5):
+        _, res = scenarios.run_pick_and_place(seed=0, duration_s=7.0, segment_duration_s=sd)
+        cue[sd] = next(t for t, name, _, _ in res.operator_events if name == "cue")
+    assert 0.8 < cue[5.5] - cue[4.5] < 1.25, cue
+
+
+def test_cli_segment_duration_out_of_range() -> None:
+    r = _cli("run", "pick-and-place", "--segment-duration", "-1", "--duration", "1", "--no-progress")
+    assert r.returncode == 2
+    assert "duration_s" in r.stderr and "Traceback" not in r.stderr
+
+
 def test_unreachable_task_is_rejected_before_the_run() -> None:
     from progauto.operator import Segment, Task
 

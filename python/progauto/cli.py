@@ -11,7 +11,8 @@
 Every run accepts ``--seed``, ``--out DIR``, ``--robot PATH`` (any MJCF arm with a site
 named by ``--ee-site``), ``--duration`` and the operator's parameters
 (``--hand-stiffness``, ``--hand-damping``, ``--hand-rot-stiffness``, ``--yield-time``,
-``--via-noise``, ``--timing-std``). Each writes ``metrics.json``, ``log.npz`` and ``figure.png``.
+``--via-noise``, ``--timing-std``); pick-and-place and demo also ``--segment-duration``
+(the person's pace). Each writes ``metrics.json``, ``log.npz`` and ``figure.png``.
 """
 
 from __future__ import annotations
@@ -64,6 +65,18 @@ def _common(p: argparse.ArgumentParser, *, duration: float) -> None:
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
 
 
+def _segment_duration(p: argparse.ArgumentParser) -> None:
+    from .scenarios import PICK_AND_PLACE_SEGMENT_S
+
+    p.add_argument(
+        "--segment-duration",
+        type=float,
+        default=PICK_AND_PLACE_SEGMENT_S,
+        help=f"the person's planned duration of each segment, s (default {PICK_AND_PLACE_SEGMENT_S:g}, a 10 s task "
+        "cycle; 5.5 gives the paper's 12 s cycle)",
+    )
+
+
 def _check_robot(args: argparse.Namespace) -> Any:
     """Loads the robot once up front (with ``--ee-site``) so that a bad MJCF is a clear
     error, not a traceback; the scenarios run on this RobotSpec."""
@@ -106,7 +119,8 @@ def _run(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / (name + ("-no-fixtures" if getattr(args, "no_fixtures", False) else ""))
     if name == "pick-and-place":
         m, res = scenarios.run_pick_and_place(
-            fixtures=not args.no_fixtures, seed=args.seed, duration_s=args.duration, operator=op, robot=robot, progress=progress
+            fixtures=not args.no_fixtures, seed=args.seed, duration_s=args.duration, operator=op, robot=robot, progress=progress,
+            segment_duration_s=args.segment_duration,
         )
         scenarios.write_run(res, m, out, figure=not args.no_figure, title=m["scenario"])
         print(f"{m['scenario']} (seed {args.seed}) -> {out}")
@@ -155,7 +169,8 @@ def _demo(args: argparse.Namespace) -> int:
     for fixtures in (True, False):
         label = "with fixtures" if fixtures else "without fixtures"
         m, res = scenarios.run_pick_and_place(
-            fixtures=fixtures, seed=args.seed, duration_s=args.duration, operator=op, robot=robot, progress=not args.no_progress
+            fixtures=fixtures, seed=args.seed, duration_s=args.duration, operator=op, robot=robot, progress=not args.no_progress,
+            segment_duration_s=args.segment_duration,
         )
         sub = out / ("fixtures" if fixtures else "no-fixtures")
         scenarios.write_run(res, m, sub, figure=not args.no_figure, title=m["scenario"])
@@ -208,10 +223,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="pick-and-place with and without fixtures, side by side (a practised operator: --timing-std 0 unless given)")
     _common(d, duration=90.0)
+    _segment_duration(d)
     r = sub.add_parser("run", help="one scenario")
     rs = r.add_subparsers(dest="scenario", required=True)
     pp = rs.add_parser("pick-and-place", help="Fig. 5 (Fig. 7 with --no-fixtures)")
     _common(pp, duration=70.0)
+    _segment_duration(pp)
     pp.add_argument("--no-fixtures", action="store_true", help="switch the virtual fixtures off (Fig. 7)")
     mo = rs.add_parser("modification", help="Fig. 6: a push during autonomy modifies a segment")
     _common(mo, duration=150.0)

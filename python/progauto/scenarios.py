@@ -71,10 +71,16 @@ def _grasp_points(spec: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
     return grasp, place
 
 
+#: Planned duration (s) of each pick-and-place segment of the shipped person: a task cycle
+#: of about 10 s with the dwells. The paper's Fig. 5 person took about 12 s a cycle (the
+#: first demonstration ends at t_1 ~ 12 s), which 5.5 s segments reproduce.
+PICK_AND_PLACE_SEGMENT_S = 4.5
+
+
 def pick_and_place_task(
     spec: Optional[RobotSpec] = None,
     *,
-    segment_duration_s: float = 4.5,
+    segment_duration_s: float = PICK_AND_PLACE_SEGMENT_S,
     lift_m: float = 0.15,
     place_turn_deg: float = 45.0,
 ) -> Task:
@@ -150,8 +156,15 @@ def run_pick_and_place(
     out: Optional[Path] = None,
     progress: bool = False,
     stop_after_autonomous_cycles: Optional[int] = None,
+    segment_duration_s: float = PICK_AND_PLACE_SEGMENT_S,
 ) -> tuple[dict[str, Any], SimResult]:
-    """Fig. 5 (with fixtures) or Fig. 7 (``fixtures=False``)."""
+    """Fig. 5 (with fixtures) or Fig. 7 (``fixtures=False``).
+
+    ``segment_duration_s``: the person's planned duration of each of the two segments
+    (:func:`pick_and_place_task`); with the dwell at A and B a task cycle lasts about
+    2 x (this + 0.45) s. kappa's law (25)-(26) integrates over time, not over
+    demonstrations, so the demonstrations to autonomy depend on this pace (README,
+    Results: the paper's pace, 12 s cycles, gives its 3 demonstrations)."""
     spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     prm = (params or Params()).replace(fixtures_enabled=fixtures)
     cfg = SimConfig(
@@ -162,7 +175,7 @@ def run_pick_and_place(
         robot=spec,
         stop_after_autonomous_cycles=stop_after_autonomous_cycles,
     )
-    task = pick_and_place_task(spec)
+    task = pick_and_place_task(spec, segment_duration_s=segment_duration_s)
     res = simulate(task, cfg, progress=progress, description=f"pick-and-place{'' if fixtures else ' (no fixtures)'}")
     m = run_metrics(res)
     m["scenario"] = "pick-and-place" if fixtures else "pick-and-place --no-fixtures"
