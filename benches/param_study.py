@@ -86,6 +86,9 @@ def _demos(rows: list[dict[str, Any]]) -> str:
     d = [r["demonstrations_to_autonomy"] for r in rows]
     ok = [x for x in d if x is not None]
     s = f"{np.median(ok):.0f} [{min(ok)}, {max(ok)}] ({len(ok)}/{len(d)})" if ok else f"none of {len(d)}"
+    t = [r["time_to_autonomy_s"] for r in rows if r.get("time_to_autonomy_s") is not None]
+    if t:
+        s += f", at {np.median(t):.1f} [{min(t):.1f}, {max(t):.1f}] s"
     return f"{s}, per seed {d}"
 
 

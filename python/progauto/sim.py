@@ -105,10 +105,9 @@ class SimConfig:
     faults: Faults = field(default_factory=Faults)
     unmodelled_wrench: bool = True
     """Record ``SimResult.unmodelled_wrench`` (the energy balance with the gripper's wrench
-    counted needs it). It costs about 50 us a step (NumPy on tiny arrays; 330 against
-    280 us a step, 15 s pick-and-place, on the 2-core Intel Xeon 2.0 GHz VM of
-    BENCHMARKS.md, which measured the loop with it); False skips it and leaves the array
-    zero."""
+    counted needs it). One core call a step (:meth:`Controller.unmodelled_wrench`, about
+    3 us in cProfile on the 2-core Intel Xeon 2.0 GHz VM of BENCHMARKS.md; ten NumPy
+    calls before, about 50 us); False skips it and leaves the array zero."""
 
 
 @dataclass
@@ -142,7 +141,9 @@ class SimResult:
     and the constraint forces, mapped with the dynamically consistent inverse): on the
     shipped arm the gripper's fingers, locked in the model and a position servo in
     MuJoCo, whose reaction on the wrist no model term carries. Zero to rounding on an
-    arm without moving parts beyond its joints (``tests/test_sim.py``). Not part of
+    arm without moving parts beyond its joints (``tests/test_sim.py``), and zero on a
+    cycle the controller did not run (``Faults.dropped_cycles``; the energy balance
+    leaves those out). Computed by :meth:`Controller.unmodelled_wrench`. Not part of
     ``external_wrench``; the energy balance is reported with and without it."""
     unmodelled_tracked: bool = False
     """Whether ``unmodelled_wrench`` was recorded (``SimConfig.unmodelled_wrench``)."""
