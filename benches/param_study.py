@@ -35,7 +35,7 @@ def _params(kw: dict[str, Any]) -> Any:
     return Params(**kw)
 
 
-def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float, float]) -> dict[str, Any]:
+def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float, Any]) -> dict[str, Any]:
     from progauto import scenarios
     from progauto.metrics import run_metrics
     from progauto.operator import OperatorParams
@@ -56,7 +56,8 @@ def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float, f
             params=prm, operator=op, seed=seed, duration_s=duration, robot=spec,
             force_noise_std_n=noise, torque_noise_std_nm=0.05 * noise, filter_cutoff_hz=30.0,
         )  # fmt: skip
-        m = run_metrics(simulate(scenarios.pick_and_place_task(spec, segment_duration_s=segment_s), cfg))
+        seg_s = scenarios.PICK_AND_PLACE_SEGMENT_S if segment_s is None else segment_s
+        m = run_metrics(simulate(scenarios.pick_and_place_task(spec, segment_duration_s=seg_s), cfg))
     return {"fixtures": fixtures, "seed": seed, "timing": timing, **m}
 
 
@@ -110,14 +111,14 @@ def main() -> None:
     ap.add_argument("--fixtures-only", action="store_true")
     ap.add_argument("--operator", default="{}", help='sync-comparison: OperatorParams overrides as JSON, e.g. \'{"rest_yield": 0}\'')
     ap.add_argument("--noise", type=float, default=0.0, help="wrist force noise, N (30 Hz filter)")
-    ap.add_argument("--segment-duration", type=float, default=4.5, help="pick-and-place: the person's segment duration, s (default 4.5; the paper's pace 5.5)")
+    ap.add_argument("--segment-duration", type=float, default=None, help="pick-and-place: the person's segment duration, s (default: the scenario's, scenarios.PICK_AND_PLACE_SEGMENT_S; the paper's pace 5.5)")
     args = ap.parse_args()
     kw = json.loads(args.params)
     t0 = time.time()
     print(
         f"{args.scenario}, params {kw}, seeds 0-{args.seeds - 1}"
         + (f", noise {args.noise} N" if args.noise else "")
-        + (f", segments of {args.segment_duration:g} s" if args.scenario == "pick-and-place" else "")
+        + (f", segments of {args.segment_duration:g} s" if args.segment_duration is not None else "")
     )
     with ProcessPoolExecutor(2) as ex:
         if args.scenario == "pick-and-place":

@@ -843,7 +843,7 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
             f"`progauto.sim`): {pr['us_per_step']:.1f} us per step, {pr['real_time_factor_instrumented']:.1f}x real time; "
             f"the instrumentation costs {cost}, mostly counted in the rest. "
             "\"The rest\" is the loop body's own Python in `sim.py`: `J @ qd`, copies into the "
-            "result arrays, the constraint-force mapping (`task_force`), the gripper and feeder logic.\n\n"
+            "result arrays, the constraint-force mapping (`task_force`), the unmodelled wrench (`unmodelled_wrench`), the gripper and feeder logic.\n\n"
         )
         top = pr.get("cprofile_top") or []
         if top:

@@ -1000,26 +1000,27 @@ def test_task_force_needs_a_step_robot_call_first() -> None:
         Controller().task_force(np.zeros(7))
 
 
+def _joint_terms(rng: np.random.Generator, n: int) -> tuple[np.ndarray, ...]:
+    a = rng.normal(size=(n, n))
+    m = a @ a.T + n * np.eye(n)
+    return m, rng.normal(size=(n, n)) * 0.1, rng.normal(size=(6, n)), rng.normal(size=(6, n)) * 0.1, rng.normal(size=n) * 0.1
+
+
 @pytest.mark.parametrize("n", [6, 7])
 def test_unmodelled_wrench_is_the_model_residual_mapped_to_the_tool(n: int) -> None:
     """Controller.unmodelled_wrench against NumPy: J_bar^T (M (qd+ - qd)/dt + C qd - tau
-    - applied - constraint) with the M, C, qd and applied torque of the last step_robot;
-    zero for a plant that is the model."""
+    - applied - constraint) with the M, C, qd and applied torque of the *last*
+    step_robot (the first call's differ); zero for a plant that is the model."""
     rng = np.random.default_rng(n)
-    a = rng.normal(size=(n, n))
-    m = a @ a.T + n * np.eye(n)
-    c = rng.normal(size=(n, n)) * 0.1
-    j = rng.normal(size=(6, n))
-    jd = rng.normal(size=(6, n)) * 0.1
-    qd = rng.normal(size=n) * 0.1
     segs = task()
     x = Controller()
     x.load_skill_json(skill_text())
     tau = np.zeros(n)
     with pytest.raises(StateError, match="step_robot"):
-        x.unmodelled_wrench(qd, DT)
-    x.step_robot(DT, segs[0].p0, segs[0].q0, np.zeros(6), m, c, j, jd, qd, tau)
+        x.unmodelled_wrench(np.zeros(n), DT)
+    x.step_robot(DT, segs[0].p0, segs[0].q0, np.zeros(6), *_joint_terms(rng, n), tau)
     x.start_teaching(2)
+    m, c, j, jd, qd = _joint_terms(rng, n)
     x.step_robot(DT, segs[0].p0, segs[0].q0, np.array([2.0, 0, 1, 0, 0.05, 0]), m, c, j, jd, qd, tau)
     j_bar = task_space(m, c, j, jd, qd).j_bar
     applied, constraint = rng.normal(size=n), rng.normal(size=n)
@@ -1033,6 +1034,9 @@ def test_unmodelled_wrench_is_the_model_residual_mapped_to_the_tool(n: int) -> N
     out = np.full(6, np.nan)
     assert x.unmodelled_wrench(qd_next, DT, applied, None, out) is None
     np.testing.assert_allclose(out, j_bar.T @ extra, atol=1e-8)
+    out2 = np.full(6, np.nan)
+    assert x.unmodelled_wrench(qd_next, DT, applied, out=out2) is None
+    np.testing.assert_array_equal(out2, out)
     with pytest.raises(ShapeError, match="q_dot_next"):
         x.unmodelled_wrench(np.zeros(n + 1), DT)
     with pytest.raises(ShapeError, match="constraint"):
@@ -1041,6 +1045,37 @@ def test_unmodelled_wrench_is_the_model_residual_mapped_to_the_tool(n: int) -> N
         x.unmodelled_wrench(np.full(n, np.nan), DT)
     with pytest.raises(ValueError, match="dt"):
         x.unmodelled_wrench(qd_next, 0.0)
+
+
+def test_unmodelled_wrench_uses_the_torque_after_the_limits_and_follows_the_dofs() -> None:
+    """With torque limits that clip, the residual is taken against the torque applied (what
+    tau_out holds), not the one commanded; a 6-DoF step after a 7-DoF one is mapped with
+    the 6-DoF task space."""
+    rng = np.random.default_rng(3)
+    segs = task()
+    x = Controller()
+    x.load_skill_json(skill_text())
+    x.set_torque_limits(np.full(7, 0.05), np.full(7, 1e6))
+    tau = np.zeros(7)
+    x.step_robot(DT, segs[0].p0, segs[0].q0, np.zeros(6), *_joint_terms(rng, 7), tau)
+    x.start_teaching(2)
+    m, c, j, jd, qd = _joint_terms(rng, 7)
+    x.step_robot(DT, segs[0].p0, segs[0].q0, np.array([20.0, 0, 10, 0, 0.5, 0]), m, c, j, jd, qd, tau)
+    assert x.torque_clipped and np.abs(tau).max() <= 0.05 + 1e-12
+    qd_next = qd + DT * np.linalg.solve(m, tau - c @ qd)
+    assert np.abs(x.unmodelled_wrench(qd_next, DT)).max() < 1e-9
+    y = Controller()
+    y.load_skill_json(skill_text())
+    t7 = np.zeros(7)
+    y.step_robot(DT, segs[0].p0, segs[0].q0, np.zeros(6), *_joint_terms(rng, 7), t7)
+    m6, c6, j6, jd6, qd6 = _joint_terms(rng, 6)
+    t6 = np.zeros(6)
+    y.step_robot(DT, segs[0].p0, segs[0].q0, np.zeros(6), m6, c6, j6, jd6, qd6, t6)
+    extra = rng.normal(size=6)
+    qd_next = qd6 + DT * np.linalg.solve(m6, t6 + extra - c6 @ qd6)
+    np.testing.assert_allclose(
+        y.unmodelled_wrench(qd_next, DT), task_space(m6, c6, j6, jd6, qd6).j_bar.T @ extra, atol=1e-8
+    )
 
 
 def test_quaternion_error_and_storage_rate() -> None:

@@ -199,15 +199,18 @@ def test_segment_duration_sets_the_persons_pace() -> None:
     (scaled by their per-repetition timing factor, exp(0.05 N))."""
     cue = {}
     for sd in (4.5, 5.5):
-        _, res = scenarios.run_pick_and_place(seed=0, duration_s=7.0, segment_duration_s=sd)
-        cue[sd] = next(t for t, name, _, _ in res.operator_events if name == "cue")
+        _, res = scenarios.run_pick_and_place(seed=0, duration_s=9.0, segment_duration_s=sd)
+        first = next((t for t, name, _, _ in res.operator_events if name == "cue"), None)
+        assert first is not None, (sd, res.operator_events)
+        cue[sd] = first
     assert 0.8 < cue[5.5] - cue[4.5] < 1.25, cue
 
 
 def test_cli_segment_duration_out_of_range() -> None:
-    r = _cli("run", "pick-and-place", "--segment-duration", "-1", "--duration", "1", "--no-progress")
-    assert r.returncode == 2
-    assert "duration_s" in r.stderr and "Traceback" not in r.stderr
+    for bad in ("-1", "0", "601", "fast"):
+        r = _cli("run", "pick-and-place", "--segment-duration", bad, "--duration", "1", "--no-progress")
+        assert r.returncode == 2, (bad, r.stderr)
+        assert "--segment-duration" in r.stderr and "Traceback" not in r.stderr, (bad, r.stderr)
 
 
 def test_unreachable_task_is_rejected_before_the_run() -> None:

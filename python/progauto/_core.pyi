@@ -486,6 +486,16 @@ class Controller:
         constraint: ArrayLike | None,
         out: _F64,
     ) -> None: ...
+    @overload
+    def unmodelled_wrench(
+        self,
+        q_dot_next: ArrayLike,
+        dt: float,
+        applied: ArrayLike | None = None,
+        constraint: ArrayLike | None = None,
+        *,
+        out: _F64,
+    ) -> None: ...
     def last_record(self) -> StepRecord: ...
     def record_into(self, buf: _F64) -> None: ...
     def start_teaching(self, n_segments: int, gripper_closed: bool = False) -> None: ...

@@ -65,15 +65,26 @@ def _common(p: argparse.ArgumentParser, *, duration: float) -> None:
     p.add_argument("--no-figure", action="store_true", help="skip the figure")
 
 
-def _segment_duration(p: argparse.ArgumentParser) -> None:
-    from .scenarios import PICK_AND_PLACE_SEGMENT_S
+def _segment_seconds(text: str) -> float:
+    """``--segment-duration``: a duration in (0, 600] s, checked when the arguments are read."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (0.0 < v <= 600.0):
+        raise argparse.ArgumentTypeError(f"{v:g} s is out of range: allowed (0, 600]")
+    return v
 
+
+def _segment_duration(p: argparse.ArgumentParser) -> None:
+    # The default is the scenario's (scenarios.PICK_AND_PLACE_SEGMENT_S, 4.5 s); not
+    # imported here, so that parsing the command line does not load MuJoCo.
     p.add_argument(
         "--segment-duration",
-        type=float,
-        default=PICK_AND_PLACE_SEGMENT_S,
-        help=f"the person's planned duration of each segment, s (default {PICK_AND_PLACE_SEGMENT_S:g}, a 10 s task "
-        "cycle; 5.5 gives the paper's 12 s cycle)",
+        type=_segment_seconds,
+        default=None,
+        help="the person's planned duration of each segment, s (default 4.5, a 10 s task cycle; 5.5 gives the "
+        "paper's 12 s cycle)",
     )
 
 

@@ -156,12 +156,12 @@ def run_pick_and_place(
     out: Optional[Path] = None,
     progress: bool = False,
     stop_after_autonomous_cycles: Optional[int] = None,
-    segment_duration_s: float = PICK_AND_PLACE_SEGMENT_S,
+    segment_duration_s: Optional[float] = None,
 ) -> tuple[dict[str, Any], SimResult]:
     """Fig. 5 (with fixtures) or Fig. 7 (``fixtures=False``).
 
     ``segment_duration_s``: the person's planned duration of each of the two segments
-    (:func:`pick_and_place_task`); with the dwell at A and B a task cycle lasts about
+    (:func:`pick_and_place_task`; None: :data:`PICK_AND_PLACE_SEGMENT_S`); with the dwell at A and B a task cycle lasts about
     2 x (this + 0.45) s. kappa's law (25)-(26) integrates over time, not over
     demonstrations, so the demonstrations to autonomy depend on this pace (README,
     Results: the paper's pace, 12 s cycles, gives its 3 demonstrations)."""
@@ -175,7 +175,8 @@ def run_pick_and_place(
         robot=spec,
         stop_after_autonomous_cycles=stop_after_autonomous_cycles,
     )
-    task = pick_and_place_task(spec, segment_duration_s=segment_duration_s)
+    seg_s = PICK_AND_PLACE_SEGMENT_S if segment_duration_s is None else segment_duration_s
+    task = pick_and_place_task(spec, segment_duration_s=seg_s)
     res = simulate(task, cfg, progress=progress, description=f"pick-and-place{'' if fixtures else ' (no fixtures)'}")
     m = run_metrics(res)
     m["scenario"] = "pick-and-place" if fixtures else "pick-and-place --no-fixtures"

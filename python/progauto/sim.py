@@ -370,8 +370,8 @@ def simulate(
             # What the controller's model does not explain: M qacc + C qdot + g (Pinocchio, at
             # this step's state; qacc the step's own velocity change over dt, which MuJoCo's
             # implicit integration of the finger servo makes differ from d.qacc) less every
-            # generalised force accounted for (the command, the person's wrench, the
-            # constraint forces); one core call (Controller.unmodelled_wrench).
+            # generalised force accounted for (the command tau_out + g, the person's wrench,
+            # the constraint forces; g cancels); one core call (Controller.unmodelled_wrench).
             unmodelled_wrench(
                 qd_view if qd_view is not None else plant.qd,
                 step_dt,

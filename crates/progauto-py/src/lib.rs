@@ -1907,7 +1907,10 @@ impl PyController {
     /// step, ``dt`` the step's length, ``applied`` and ``constraint`` (n,) optional further
     /// generalised forces the plant applied (e.g. MuJoCo's ``qfrc_applied`` and
     /// ``qfrc_constraint`` of the arm's dofs). Written into ``out`` (6,) when given, else
-    /// returned.
+    /// returned. Valid for a plant step driven by that step_robot's ``tau_out`` plus the
+    /// model's own gravity torque (then ``g`` cancels); ``dt`` is that plant step's
+    /// length (after lost cycles it differs from the ``dt`` step_robot got). Like
+    /// :meth:`task_force`, it refers to the last step_robot, also across :meth:`reset`.
     #[pyo3(signature = (q_dot_next, dt, applied=None, constraint=None, out=None))]
     fn unmodelled_wrench<'py>(
         &self,
@@ -1920,14 +1923,20 @@ impl PyController {
     ) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
         core_check_dt(py, dt)?;
         let lj = &self.last_joint;
-        let n = lj.n;
-        if n == 0 || (self.last_ts6.is_none() && self.last_ts7.is_none()) {
-            return Err(raise(
+        let no_step = || {
+            raise(
                 py,
                 "StateError",
                 "`unmodelled_wrench` needs a previous step_robot() call".into(),
-            ));
-        }
+            )
+        };
+        // `robot_step` sets the task space and `last_joint` together: N from the former.
+        let n = match (&self.last_ts6, &self.last_ts7) {
+            (Some(_), _) => 6,
+            (None, Some(_)) => 7,
+            (None, None) => return Err(no_step()),
+        };
+        debug_assert_eq!(lj.n, n);
         let mut qn = [0.0; 7];
         read_vec(py, q_dot_next, "q_dot_next", &mut qn[..n])?;
         core::error::check_finite("q_dot_next", &qn[..n]).map_err(|e| to_py(py, e))?;
@@ -1945,7 +1954,7 @@ impl PyController {
         let f: Vector6<f64> = match (&self.last_ts6, &self.last_ts7) {
             (Some(ts), _) => ts.task_force(&lj.residual::<6>(&qn, dt, &known)),
             (None, Some(ts)) => ts.task_force(&lj.residual::<7>(&qn, dt, &known)),
-            (None, None) => unreachable!("checked above"),
+            (None, None) => return Err(no_step()),
         };
         match out {
             Some(o) => {
