@@ -41,3 +41,17 @@ def test_each_table_takes_only_its_own_points() -> None:
     assert "| 3 | 4 [4, 4] | none of 3 |" in grip
     assert "| 10 | 9 [9, 9] | 7 [7, 7] |" in grip
     assert "| 30 | not run | not run |" in grip
+
+
+def test_the_pace_reaches_every_run_and_the_tables_say_it() -> None:
+    """``progauto sweep --segment-duration S``: every job carries the pace (None: the
+    scenario's default), and the tables name it."""
+    default = sweep._jobs(2, 10.0)
+    paced = sweep._jobs(2, 10.0, 5.5)
+    assert len(paced) == len(default) > 0
+    assert {j[-1] for j in default} == {None} and {j[-1] for j in paced} == {5.5}
+    # The same runs otherwise.
+    assert [j[:-1] for j in paced] == [j[:-1] for j in default]
+    rows = [_row(True, s, 4) for s in range(2)]
+    assert "The person's pace: segments of 5.5 s" in sweep._tables(rows, 2, 5.5)
+    assert "The person's pace: the scenario's default (4.5 s segments)" in sweep._tables(rows, 2)

@@ -225,7 +225,13 @@ def _demo(args: argparse.Namespace) -> int:
 def _sweep(args: argparse.Namespace) -> int:
     from .sweep import run_sweep
 
-    run_sweep(out=args.out or Path("runs") / "sweep", seeds=args.seeds, duration_s=args.duration, progress=not args.no_progress)
+    run_sweep(
+        out=args.out or Path("runs") / "sweep",
+        seeds=args.seeds,
+        duration_s=args.duration,
+        progress=not args.no_progress,
+        segment_duration_s=args.segment_duration,
+    )
     return 0
 
 
@@ -248,6 +254,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="seeds x hand stiffness x yield time (writes results.json and a table)")
     _common(sw, duration=70.0)
     sw.add_argument("--seeds", type=int, default=10, help="operator seeds per point (default 10)")
+    _segment_duration(sw)
     return p
 
 

@@ -54,14 +54,14 @@ _KEYS = (
 )
 
 
-_Job = tuple[bool, int, float, float, float, float, float]
+_Job = tuple[bool, int, float, float, float, float, float, Optional[float]]
 
 
 def _one(job: _Job) -> dict[str, Any]:
     from .operator import OperatorParams
     from .scenarios import run_pick_and_place
 
-    fixtures, seed, k_h, t_y, timing, duration, k_rot = job
+    fixtures, seed, k_h, t_y, timing, duration, k_rot, segment_s = job
     op = replace(
         OperatorParams(),
         hand_stiffness_N_per_m=k_h,
@@ -69,8 +69,9 @@ def _one(job: _Job) -> dict[str, Any]:
         timing_std=timing,
         hand_rot_stiffness_Nm_per_rad=k_rot,
     )
-    m, _ = run_pick_and_place(fixtures=fixtures, seed=seed, duration_s=duration, operator=op)
+    m, _ = run_pick_and_place(fixtures=fixtures, seed=seed, duration_s=duration, operator=op, segment_duration_s=segment_s)
     return {
+        "segment_duration_s": segment_s,
         "fixtures": fixtures,
         "seed": seed,
         "hand_stiffness": k_h,
@@ -102,6 +103,38 @@ def _fmt(s: dict[str, Any], scale: float = 1.0, digits: int = 1) -> str:
     return txt
 
 
+def _jobs(seeds: int, duration_s: float, segment_duration_s: Optional[float] = None) -> list[_Job]:
+    """Every run of the sweep: (fixtures, seed, hand stiffness, yield time, timing
+    variation, duration, grip rotational stiffness, the person's segment duration)."""
+    jobs: list[_Job] = []
+    nominal_timing = 0.05
+    rot = _ROT_NOMINAL
+    seg = segment_duration_s
+    for fixtures in (True, False):
+        for s in range(seeds):
+            jobs.append((fixtures, s, 200.0, 0.2, nominal_timing, duration_s, rot, seg))
+    for timing in TIMING_STD:
+        if timing == nominal_timing:
+            continue
+        # Without fixtures only at the two ends (the loop diverges there anyway).
+        for fixtures in (True, False) if timing == 0.0 else (True,):
+            for s in range(seeds):
+                jobs.append((fixtures, s, 200.0, 0.2, timing, duration_s, rot, seg))
+    for k_h in STIFFNESS_N_PER_M:
+        for t_y in YIELD_TIME_S:
+            if (k_h, t_y) == (200.0, 0.2):
+                continue
+            for s in range(min(seeds, 3)):
+                jobs.append((True, s, k_h, t_y, TIMING_GRID_STD, duration_s, rot, seg))
+    for k_rot in ROT_STIFFNESS_NM_PER_RAD:
+        if k_rot == _ROT_NOMINAL:
+            continue  # the practised operator's rows above
+        for fixtures in (True, False):
+            for s in range(min(seeds, 5)):
+                jobs.append((fixtures, s, 200.0, 0.2, TIMING_GRID_STD, duration_s, k_rot, seg))
+    return jobs
+
+
 def run_sweep(
     *,
     out: Path,
@@ -109,33 +142,13 @@ def run_sweep(
     duration_s: float = 70.0,
     progress: bool = True,
     workers: Optional[int] = None,
+    segment_duration_s: Optional[float] = None,
 ) -> dict[str, Any]:
-    """Runs the sweep and writes ``results.json`` and ``results.md`` into ``out``."""
-    jobs: list[_Job] = []
-    nominal_timing = 0.05
-    rot = _ROT_NOMINAL
-    for fixtures in (True, False):
-        for s in range(seeds):
-            jobs.append((fixtures, s, 200.0, 0.2, nominal_timing, duration_s, rot))
-    for timing in TIMING_STD:
-        if timing == nominal_timing:
-            continue
-        # Without fixtures only at the two ends (the loop diverges there anyway).
-        for fixtures in (True, False) if timing == 0.0 else (True,):
-            for s in range(seeds):
-                jobs.append((fixtures, s, 200.0, 0.2, timing, duration_s, rot))
-    for k_h in STIFFNESS_N_PER_M:
-        for t_y in YIELD_TIME_S:
-            if (k_h, t_y) == (200.0, 0.2):
-                continue
-            for s in range(min(seeds, 3)):
-                jobs.append((True, s, k_h, t_y, TIMING_GRID_STD, duration_s, rot))
-    for k_rot in ROT_STIFFNESS_NM_PER_RAD:
-        if k_rot == _ROT_NOMINAL:
-            continue  # the practised operator's rows above
-        for fixtures in (True, False):
-            for s in range(min(seeds, 5)):
-                jobs.append((fixtures, s, 200.0, 0.2, TIMING_GRID_STD, duration_s, k_rot))
+    """Runs the sweep and writes ``results.json`` and ``results.md`` into ``out``.
+
+    ``segment_duration_s``: the person's pace for every run (None: the scenario's,
+    :data:`progauto.scenarios.PICK_AND_PLACE_SEGMENT_S`)."""
+    jobs = _jobs(seeds, duration_s, segment_duration_s)
     rows: list[dict[str, Any]] = []
     n_workers = workers or max(1, (os.cpu_count() or 1))
     bar = None
@@ -152,7 +165,7 @@ def run_sweep(
         bar.close()
     out.mkdir(parents=True, exist_ok=True)
     (out / "results.json").write_text(json.dumps(rows, indent=1) + "\n")
-    md = _tables(rows, seeds)
+    md = _tables(rows, seeds, segment_duration_s)
     (out / "results.md").write_text(md)
     print(md)
     return {"rows": rows, "markdown": md}
@@ -182,7 +195,7 @@ def _metric_table(rows: list[dict[str, Any]], title: str) -> list[str]:
     return lines
 
 
-def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
+def _tables(rows: list[dict[str, Any]], seeds: int, segment_duration_s: Optional[float] = None) -> str:
     def pick(k_h: float, t_y: float, timing: float, k_rot: float = _ROT_NOMINAL) -> list[dict[str, Any]]:
         return [
             r
@@ -193,7 +206,15 @@ def _tables(rows: list[dict[str, Any]], seeds: int) -> str:
             and r.get("hand_rot_stiffness", _ROT_NOMINAL) == k_rot
         ]
 
-    lines = _metric_table(
+    from .scenarios import PICK_AND_PLACE_SEGMENT_S
+
+    pace = (
+        f"the scenario's default ({PICK_AND_PLACE_SEGMENT_S:g} s segments)"
+        if segment_duration_s is None
+        else f"segments of {segment_duration_s:g} s (`--segment-duration`)"
+    )
+    lines = [f"The person's pace: {pace}.", ""]
+    lines += _metric_table(
         pick(200.0, 0.2, 0.05),
         f"Nominal operator (hand stiffness 200 N/m, yield time 0.2 s, timing variation 5 %), {seeds} seeds: median [min, max]",
     )
