@@ -56,8 +56,7 @@ def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float, A
             params=prm, operator=op, seed=seed, duration_s=duration, robot=spec,
             force_noise_std_n=noise, torque_noise_std_nm=0.05 * noise, filter_cutoff_hz=30.0,
         )  # fmt: skip
-        seg_s = scenarios.PICK_AND_PLACE_SEGMENT_S if segment_s is None else segment_s
-        m = run_metrics(simulate(scenarios.pick_and_place_task(spec, segment_duration_s=seg_s), cfg))
+        m = run_metrics(simulate(scenarios.pick_and_place_task(spec, segment_duration_s=segment_s), cfg))
     return {"fixtures": fixtures, "seed": seed, "timing": timing, **m}
 
 

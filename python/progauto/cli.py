@@ -66,13 +66,17 @@ def _common(p: argparse.ArgumentParser, *, duration: float) -> None:
 
 
 def _segment_seconds(text: str) -> float:
-    """``--segment-duration``: a duration in (0, 600] s, checked when the arguments are read."""
+    """``--segment-duration``: a duration in (0, SEGMENT_DURATION_MAX_S] s (the range of
+    ``Segment.duration_s``), checked when the arguments are read, so that the message
+    names the flag."""
+    from .operator import SEGMENT_DURATION_MAX_S
+
     try:
         v = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (0.0 < v <= 600.0):
-        raise argparse.ArgumentTypeError(f"{v:g} s is out of range: allowed (0, 600]")
+    if not (0.0 < v <= SEGMENT_DURATION_MAX_S):
+        raise argparse.ArgumentTypeError(f"{v:g} s is out of range: allowed (0, {SEGMENT_DURATION_MAX_S:g}]")
     return v
 
 

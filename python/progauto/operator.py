@@ -152,6 +152,9 @@ from .trajectory import (
     rotvec_to_quat,
 )
 
+#: Longest planned duration of a segment, s (``Segment.duration_s`` is in (0, this]).
+SEGMENT_DURATION_MAX_S = 600.0
+
 __all__ = [
     "OperatorParamError",
     "OperatorParams",
@@ -483,8 +486,10 @@ class Segment:
         self.positions = np.array([a[0] for a in arrs])
         self.quaternions = np.array([a[1] for a in arrs])
         d = self.duration_s
-        if not isinstance(d, (int, float)) or isinstance(d, bool) or not (0.0 < float(d) <= 600.0):
-            raise OperatorParamError(f"Segment.duration_s = {d!r} is out of range: allowed (0, 600]")
+        if not isinstance(d, (int, float)) or isinstance(d, bool) or not (0.0 < float(d) <= SEGMENT_DURATION_MAX_S):
+            raise OperatorParamError(
+                f"Segment.duration_s = {d!r} is out of range: allowed (0, {SEGMENT_DURATION_MAX_S:g}]"
+            )
         self.duration_s = float(d)
         if self.via_fractions is not None:
             fr = np.array(self.via_fractions, dtype=float).reshape(-1)

@@ -80,13 +80,17 @@ PICK_AND_PLACE_SEGMENT_S = 4.5
 def pick_and_place_task(
     spec: Optional[RobotSpec] = None,
     *,
-    segment_duration_s: float = PICK_AND_PLACE_SEGMENT_S,
+    segment_duration_s: Optional[float] = None,
     lift_m: float = 0.15,
     place_turn_deg: float = 45.0,
 ) -> Task:
     """The paper's pick-and-place cycle: A -> B (lift, carry, lower, turning the object by
-    ``place_turn_deg`` about the vertical), cue (release); B -> A, cue (grasp)."""
+    ``place_turn_deg`` about the vertical), cue (release); B -> A, cue (grasp). Each
+    segment is planned to take ``segment_duration_s`` (None:
+    :data:`PICK_AND_PLACE_SEGMENT_S`)."""
     spec = spec if spec is not None else load_robot()
+    if segment_duration_s is None:
+        segment_duration_s = PICK_AND_PLACE_SEGMENT_S
     a, b = _grasp_points(spec)
     qa = TOOL_DOWN
     qb = _about_z(math.radians(place_turn_deg), TOOL_DOWN)
@@ -175,8 +179,7 @@ def run_pick_and_place(
         robot=spec,
         stop_after_autonomous_cycles=stop_after_autonomous_cycles,
     )
-    seg_s = PICK_AND_PLACE_SEGMENT_S if segment_duration_s is None else segment_duration_s
-    task = pick_and_place_task(spec, segment_duration_s=seg_s)
+    task = pick_and_place_task(spec, segment_duration_s=segment_duration_s)
     res = simulate(task, cfg, progress=progress, description=f"pick-and-place{'' if fixtures else ' (no fixtures)'}")
     m = run_metrics(res)
     m["scenario"] = "pick-and-place" if fixtures else "pick-and-place --no-fixtures"

@@ -107,7 +107,8 @@ class SimConfig:
     """Record ``SimResult.unmodelled_wrench`` (the energy balance with the gripper's wrench
     counted needs it). One core call a step (:meth:`Controller.unmodelled_wrench`, about
     3 us in cProfile on the 2-core Intel Xeon 2.0 GHz VM of BENCHMARKS.md; ten NumPy
-    calls before, about 50 us); False skips it and leaves the array zero."""
+    calls before, about 50 us in an ad-hoc measurement); False skips it and leaves the
+    array zero."""
 
 
 @dataclass

@@ -156,15 +156,23 @@ mod tests {
         ((*seed >> 11) as f64 / (1u64 << 53) as f64) - 0.5
     }
 
+    /// A random SPD `M`, a random `C` and `q-dot` of a 7-joint arm.
+    fn random_joint_terms(
+        s: &mut u64,
+    ) -> (SMatrix<f64, 7, 7>, SMatrix<f64, 7, 7>, SVector<f64, 7>) {
+        let a = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(s));
+        let m = a * a.transpose() + SMatrix::<f64, 7, 7>::identity();
+        let c = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(s));
+        let qd = SVector::<f64, 7>::from_fn(|_, _| rnd(s));
+        (m, c, qd)
+    }
+
     #[test]
     fn redundant_mapping_is_consistent() {
         let mut s = 7u64;
-        let a = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
-        let m = a * a.transpose() + SMatrix::<f64, 7, 7>::identity();
-        let c = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
+        let (m, c, qd) = random_joint_terms(&mut s);
         let j = SMatrix::<f64, 6, 7>::from_fn(|_, _| rnd(&mut s));
         let jd = SMatrix::<f64, 6, 7>::from_fn(|_, _| rnd(&mut s));
-        let qd = SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s));
         let p = Params::default();
         let ts = task_space(&m, &c, &j, &jd, &qd, &p).unwrap();
         // J J_bar = I.
@@ -193,20 +201,26 @@ mod tests {
     #[test]
     fn model_residual_is_the_unmodelled_torque() {
         let mut s = 11u64;
-        let a = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
-        let m = a * a.transpose() + SMatrix::<f64, 7, 7>::identity();
-        let c = SMatrix::<f64, 7, 7>::from_fn(|_, _| rnd(&mut s));
-        let qd = SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s));
+        let (m, c, qd) = random_joint_terms(&mut s);
         let tau = SVector::<f64, 7>::from_fn(|_, _| 10.0 * rnd(&mut s));
+        let other = [
+            SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s)),
+            SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s)),
+        ];
         let extra = SVector::<f64, 7>::from_fn(|_, _| rnd(&mut s));
         let dt = 1e-3;
         let minv = m.try_inverse().unwrap();
-        // A semi-implicit step of the model itself: nothing unexplained.
-        let qd_next = qd + dt * minv * (tau - c * qd);
-        assert!(model_residual(&m, &c, &qd, &qd_next, dt, &tau).norm() < 1e-9);
+        // A semi-implicit step of the model itself under every known force: nothing
+        // unexplained.
+        let known = tau + other[0] + other[1];
+        let qd_next = qd + dt * minv * (known - c * qd);
+        assert!(model_residual(&m, &c, &qd, &qd_next, dt, &tau, &other).norm() < 1e-9);
+        // Leaving a known force out shows it as unexplained.
+        let r = model_residual(&m, &c, &qd, &qd_next, dt, &tau, &other[..1]);
+        assert!((r - other[1]).norm() < 1e-9, "{r} vs {}", other[1]);
         // A plant with a torque the model lacks: the residual is that torque.
-        let qd_next = qd + dt * minv * (tau + extra - c * qd);
-        let r = model_residual(&m, &c, &qd, &qd_next, dt, &tau);
+        let qd_next = qd + dt * minv * (known + extra - c * qd);
+        let r = model_residual(&m, &c, &qd, &qd_next, dt, &tau, &other);
         assert!((r - extra).norm() < 1e-9, "{r} vs {extra}");
     }
 
@@ -343,13 +357,13 @@ impl<const N: usize> TaskSpace<N> {
 /// What the rigid-body model does not explain over one step of a plant, in joint space:
 ///
 /// ```text
-/// r = M (q-dot_+ - q-dot) / dt + C q-dot - tau
+/// r = M (q-dot_+ - q-dot) / dt + C q-dot - tau - sum(tau_other)
 /// ```
 ///
 /// with `M`, `C` and `q-dot` those of the step's start, `q-dot_+` the velocity at its
-/// end (the finite-difference acceleration is what a semi-implicit integrator applied)
-/// and `tau` every generalised force the caller knows of apart from gravity (the command
-/// without its gravity compensation, the applied and constraint forces): gravity is
+/// end (the finite-difference acceleration is what a semi-implicit integrator applied),
+/// `tau` the command without its gravity compensation and `tau_other` every other
+/// generalised force the caller knows of (applied, constraint forces): gravity is
 /// compensated with the model's own `g`, so it cancels. Zero when the plant is the model;
 /// map it with [`TaskSpace::task_force`] for the wrench at the tool.
 #[must_use]
@@ -360,8 +374,13 @@ pub fn model_residual<const N: usize>(
     q_dot_next: &SVector<f64, N>,
     dt: f64,
     tau: &SVector<f64, N>,
+    tau_other: &[SVector<f64, N>],
 ) -> SVector<f64, N> {
-    m * ((q_dot_next - q_dot) / dt) + c * q_dot - tau
+    let mut r = m * ((q_dot_next - q_dot) / dt) + c * q_dot - tau;
+    for t in tau_other {
+        r -= t;
+    }
+    r
 }
 
 #[cfg(test)]

@@ -1510,15 +1510,20 @@ impl LastJoint {
         self.tau[..N].copy_from_slice(tau.as_slice());
     }
 
-    /// `model_residual` at the stored step; `known` is added to the stored torque.
-    fn residual<const N: usize>(&self, qd_next: &[f64], dt: f64, known: &[f64]) -> SVector<f64, N> {
+    /// `model_residual` at the stored step, with the caller's further generalised forces.
+    fn residual<const N: usize>(
+        &self,
+        qd_next: &[f64],
+        dt: f64,
+        other: &[[f64; 7]; 2],
+    ) -> SVector<f64, N> {
         let m = SMatrix::<f64, N, N>::from_column_slice(&self.m[..N * N]);
         let c = SMatrix::<f64, N, N>::from_column_slice(&self.c[..N * N]);
         let qd = SVector::<f64, N>::from_column_slice(&self.qd[..N]);
         let qn = SVector::<f64, N>::from_column_slice(&qd_next[..N]);
-        let tau = SVector::<f64, N>::from_column_slice(&self.tau[..N])
-            + SVector::<f64, N>::from_column_slice(&known[..N]);
-        core::taskspace::model_residual(&m, &c, &qd, &qn, dt, &tau)
+        let tau = SVector::<f64, N>::from_column_slice(&self.tau[..N]);
+        let other = other.map(|o| SVector::<f64, N>::from_column_slice(&o[..N]));
+        core::taskspace::model_residual(&m, &c, &qd, &qn, dt, &tau, &other)
     }
 }
 
@@ -1940,20 +1945,20 @@ impl PyController {
         let mut qn = [0.0; 7];
         read_vec(py, q_dot_next, "q_dot_next", &mut qn[..n])?;
         core::error::check_finite("q_dot_next", &qn[..n]).map_err(|e| to_py(py, e))?;
-        let mut known = [0.0; 7];
-        let mut extra = [0.0; 7];
-        for (arg, name) in [(applied, "applied"), (constraint, "constraint")] {
+        // A force not given is zero.
+        let mut other = [[0.0; 7]; 2];
+        for ((arg, name), dst) in [(applied, "applied"), (constraint, "constraint")]
+            .into_iter()
+            .zip(other.iter_mut())
+        {
             if let Some(a) = arg {
-                read_vec(py, a, name, &mut extra[..n])?;
-                core::error::check_finite(name, &extra[..n]).map_err(|e| to_py(py, e))?;
-                for i in 0..n {
-                    known[i] += extra[i];
-                }
+                read_vec(py, a, name, &mut dst[..n])?;
+                core::error::check_finite(name, &dst[..n]).map_err(|e| to_py(py, e))?;
             }
         }
         let f: Vector6<f64> = match (&self.last_ts6, &self.last_ts7) {
-            (Some(ts), _) => ts.task_force(&lj.residual::<6>(&qn, dt, &known)),
-            (None, Some(ts)) => ts.task_force(&lj.residual::<7>(&qn, dt, &known)),
+            (Some(ts), _) => ts.task_force(&lj.residual::<6>(&qn, dt, &other)),
+            (None, Some(ts)) => ts.task_force(&lj.residual::<7>(&qn, dt, &other)),
             (None, None) => return Err(no_step()),
         };
         match out {
