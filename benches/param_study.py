@@ -10,7 +10,7 @@ Usage::
     python benches/param_study.py sync-comparison '{}' --seeds 10   # --timing 0.2: 20 % timing variation;
         # --operator '{"rest_yield": 0}': the earlier simulated person
     python benches/param_study.py pick-and-place '{}' --noise 1.0 --seeds 5 --timing 0.05 --fixtures-only
-    python benches/param_study.py pick-and-place '{}' --segment-duration 5.5   # the paper's pace
+    python benches/param_study.py pick-and-place '{}' --segment-duration 4.5   # a faster person (the default 5.5 is the paper's pace)
 
 Prints one line per group (median [min, max] of the demonstrations to autonomy over the
 seeds that reached it, (reached/seeds); the worst energy residual and feedforward) or per
@@ -110,7 +110,7 @@ def main() -> None:
     ap.add_argument("--fixtures-only", action="store_true")
     ap.add_argument("--operator", default="{}", help='sync-comparison: OperatorParams overrides as JSON, e.g. \'{"rest_yield": 0}\'')
     ap.add_argument("--noise", type=float, default=0.0, help="wrist force noise, N (30 Hz filter)")
-    ap.add_argument("--segment-duration", type=float, default=None, help="pick-and-place: the person's segment duration, s (default: the scenario's, scenarios.PICK_AND_PLACE_SEGMENT_S; the paper's pace 5.5)")
+    ap.add_argument("--segment-duration", type=float, default=None, help="pick-and-place: the person's segment duration, s (default: the scenario's, scenarios.PICK_AND_PLACE_SEGMENT_S, 5.5, the paper's pace)")
     args = ap.parse_args()
     kw = json.loads(args.params)
     t0 = time.time()

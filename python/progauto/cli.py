@@ -81,14 +81,14 @@ def _segment_seconds(text: str) -> float:
 
 
 def _segment_duration(p: argparse.ArgumentParser) -> None:
-    # The default is the scenario's (scenarios.PICK_AND_PLACE_SEGMENT_S, 4.5 s); not
+    # The default is the scenario's (scenarios.PICK_AND_PLACE_SEGMENT_S, 5.5 s); not
     # imported here, so that parsing the command line does not load MuJoCo.
     p.add_argument(
         "--segment-duration",
         type=_segment_seconds,
         default=None,
-        help="the person's planned duration of each segment, s (default 4.5, a 10 s task cycle; 5.5 gives the "
-        "paper's 12 s cycle)",
+        help="the person's planned duration of each segment, s (default 5.5, the paper's 12 s task cycle; 4.5 "
+        "gives a 10 s cycle)",
     )
 
 

@@ -71,10 +71,14 @@ def _grasp_points(spec: RobotSpec) -> tuple[np.ndarray, np.ndarray]:
     return grasp, place
 
 
-#: Planned duration (s) of each pick-and-place segment of the shipped person: a task cycle
-#: of about 10 s with the dwells. The paper's Fig. 5 person took about 12 s a cycle (the
-#: first demonstration ends at t_1 ~ 12 s), which 5.5 s segments reproduce.
-PICK_AND_PLACE_SEGMENT_S = 4.5
+#: Planned duration (s) of each pick-and-place segment of the shipped person: the paper's
+#: pace. Its Fig. 5 person ends the first demonstration at t_1 ~ 12 s, and takes 3 cycles
+#: in 40 s with fixtures and 6 in 70 s without (Sec. 4): about 12 s a cycle, which two
+#: 5.5 s segments and the dwells at A and B give. Until 2026-12-21 the shipped person took
+#: 4.5 s segments (a 10 s cycle), a figure not taken from the paper; kappa's law (25)-(26)
+#: integrates over time, so the pace sets the demonstrations to autonomy (README,
+#: Results, has both).
+PICK_AND_PLACE_SEGMENT_S = 5.5
 
 
 def pick_and_place_task(
@@ -200,7 +204,7 @@ def run_modification(
     out: Optional[Path] = None,
     progress: bool = False,
     offset_m: float = 0.08,
-    from_cycle: int = 8,
+    from_cycle: int = 6,
 ) -> tuple[dict[str, Any], SimResult]:
     """Fig. 6: autonomy, then the person pushes the robot off segment A -> B (a new via
     point ``offset_m`` beside the learned path from cycle ``from_cycle`` on), guides the
@@ -210,7 +214,9 @@ def run_modification(
     a practised one who repeats their timing (``timing_std = 0``; every other operator
     parameter nominal). The nominal person (5 % timing variation) reaches autonomy too,
     later (README, Results); the practised one makes the push come at a known cycle.
-    The default 150 s cover the modified cycle and two to four after it (seeds 0-4)."""
+    ``from_cycle`` 6 (the 7th cycle) puts the push at 77-93 s (seeds 0-4), near the
+    paper's t ~ 74 s (Fig. 6); the default 150 s cover the modified cycle and four to
+    five after it."""
     spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     task = pick_and_place_task(spec)
     seg = task.segments[0]
