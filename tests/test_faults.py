@@ -11,7 +11,7 @@ from progauto.dynamics import Dynamics
 from progauto.metrics import energy_residuals, run_metrics
 from progauto.sim import Faults, SimConfig, simulate
 
-DURATION = 14.0  # one free cycle, then guided
+DURATION = 16.5  # one free cycle (seed 4: to 12.9 s at the paper's pace), then guided (to 18.7 s)
 
 
 def _run(faults: Faults, seed: int = 4, duration: float = DURATION) -> tuple[dict, object]:
@@ -42,12 +42,12 @@ def test_dropped_cycles_up_to_20(baseline: tuple[dict, object]) -> None:
     """20 lost cycles (the robot repeats its last torque) in the middle of a guided
     segment: the controller resumes with dt = the elapsed 21 ms, no jump in the torque
     beyond what 21 ms of motion explains, and the run stays passive."""
-    faults = Faults(dropped_cycles=((11.0, 20), (12.5, 20), (13.2, 5)))
+    faults = Faults(dropped_cycles=((13.5, 20), (15.0, 20), (15.7, 5)))
     m, res = _run(faults)
     _sane(m, res)
     assert m["energy_balance_max_J"] <= 0.02
     tau = res.joint_torque
-    k = int(round(11.0 / 0.001))
+    k = int(round(13.5 / 0.001))
     jump = np.abs(tau[k + 21] - tau[k - 1]).max()
     assert jump < 5.0, f"torque jumped by {jump} N m after the gap"
     assert abs(m["rms_tracking_error_m"] - baseline[0]["rms_tracking_error_m"]) < 2e-3
@@ -71,10 +71,10 @@ def test_dt_jitter_50_percent(baseline: tuple[dict, object]) -> None:
 def test_wrench_spike_200_n_for_5_ms() -> None:
     """A 200 N reading for 5 ms: kappa is driven down (the cubic force term of (26)), the
     step stays finite, the reference is not disturbed beyond the fixture."""
-    m, res = _run(Faults(wrench_spike=(12.0, 200.0, 0.005)), duration=13.0)
+    m, res = _run(Faults(wrench_spike=(14.5, 200.0, 0.005)), duration=15.5)
     _sane(m, res)
     log = res.log
-    k = int(round(12.0 / 0.001))
+    k = int(round(14.5 / 0.001))
     assert log["kappa"][k : k + 10].min() == 0.0
     assert np.linalg.norm(log["f_tau"][k : k + 20], axis=1).max() < 100.0
     # The robot is not thrown out of the fixture by it.
@@ -85,10 +85,10 @@ def test_wrench_spike_200_n_for_5_ms() -> None:
 def test_stale_wrench_estimate() -> None:
     """The estimate freezes for 0.5 s: nothing diverges, and the controller is fed the
     value the sensor read when it froze (it cannot tell a frozen reading from a real one)."""
-    m, res = _run(Faults(stale_wrench=(11.5, 0.5)), duration=13.0)
+    m, res = _run(Faults(stale_wrench=(14.0, 0.5)), duration=15.5)
     _sane(m, res)
     f = res.log["f_h"]
-    k = int(round(11.5 / 0.001))
+    k = int(round(14.0 / 0.001))
     assert np.all(f[k + 1 : k + 498] == f[k + 1])  # frozen (the first index may fall either side of t0)
     # ... at the value the sensor read when it froze (the person is pushing then), not at
     # zero or at some other value: 1 ms before, the reading was within a few mN of it.
@@ -103,8 +103,8 @@ def test_operator_lets_go_mid_demonstration() -> None:
     feedforward, so it is drawn along the DMP, not stopped where it was let go; with no
     force on it kappa rises; the robot comes to rest at the segment's goal. Nothing
     jumps, the record stays sane."""
-    t_go = 12.0
-    m, res = _run(Faults(let_go_at_s=t_go), duration=16.0)
+    t_go = 14.5
+    m, res = _run(Faults(let_go_at_s=t_go), duration=19.0)
     _sane(m, res)
     log = res.log
     k = int(round(t_go / 0.001))

@@ -649,7 +649,7 @@ def test_the_person_insists_on_a_modification_only_the_first_time_they_execute_i
     segment only: in later cycles the robot has re-learned the modified path, and a person
     who kept insisting would fight the fixture around it for ever (measured: teaching the
     modified path from the first cycle on then never reached autonomy in 100 s; with this
-    rule in 7-8 demonstrations)."""
+    rule in 7-8 demonstrations; both at the earlier 4.5 s pace)."""
     task = pick_and_place()
     new_via = (np.array([0.5, 0.0, 0.6]), QUP)
     op = Operator(task, OperatorParams(**QUIET), seed=0, modification=Modification(0, 1, new_via))

@@ -285,7 +285,7 @@ def test_without_fixtures_more_demonstrations_and_larger_error() -> None:
     """Fig. 7 against Fig. 5, the nominal operator, seed 6, the paper's pace. Regime,
     stated (README, Results, 10 seeds of each operator): without fixtures the robot never
     takes over in fewer demonstrations than with them and the RMS tracking error is
-    larger on every seed (1.6-3.6x); more demonstrations on 6 of 10 practised seeds and on
+    larger on every seed (1.6-3.6x); more demonstrations on 5 of 10 practised seeds and on
     all 9 nominal seeds that reach autonomy within 90 s (the tenth does not). Seed 6: 5
     (58.5 s) against 4 (37.4 s)."""
     with_f, _ = scenarios.run_pick_and_place(fixtures=True, seed=6, duration_s=60.0)
@@ -326,9 +326,9 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
     stated: met on 3 of 5 seeds at the paper's pace (seeds 0-4 at 150 s: 5.4, 5.3, 4.4,
     4.8, 4.1 mm; `python benches/param_study.py modification '{}' --seeds 5`), asserted
     on two of those three. What limits it is the DMP's resolution: the modified segment
-    lasts about 6.7 s and 30 kernels spread over it smooth the push's onset (seed 1's
-    execution re-fitted with 45 kernels: 3.2 mm, with 60: 2.3 mm). At the earlier 4.5 s
-    pace all five were within 5 mm (2.8-4.1 mm)."""
+    lasts about 6.7 s and 30 kernels spread over it smooth the push's onset: with 45
+    kernels (`'{"n_kernels": 45}'`, same command) all five are within 2.2-2.8 mm. At the
+    earlier 4.5 s pace all five were within 5 mm (2.8-4.1 mm)."""
     for m in modification_runs:
         assert m["relearned_path_max_deviation_m"] <= 0.005
 
@@ -340,7 +340,7 @@ def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs:
     (measured, seeds 0-4, 150 s, the paper's pace: energy residual 0.014-0.045 J; peak
     feedforward 8.4-12.3 N, under the bound since the speed cap along the learned path,
     and 1.76-2.42 N m, over 2 N m on seed 2, in the cycles after the modification). On
-    the two seeds here (110 s) the energy bound breaks."""
+    the two seeds here, 110 s, a bound breaks too (measured: the test xfails)."""
     for m in modification_runs:
         assert m["energy_balance_max_J"] <= 0.01
         assert m["peak_feedforward_N"] < 20.0

@@ -3,7 +3,7 @@ autonomy counted, not hidden in a median."""
 
 from __future__ import annotations
 
-from progauto import sweep
+from progauto import scenarios, sweep
 
 
 def _row(fixtures: bool, seed: int, demos: int | None, *, timing: float = 0.05, k_rot: float = 3.0) -> dict:
@@ -54,4 +54,4 @@ def test_the_pace_reaches_every_run_and_the_tables_say_it() -> None:
     assert [j[:-1] for j in paced] == [j[:-1] for j in default]
     rows = [_row(True, s, 4) for s in range(2)]
     assert "The person's pace: segments of 5.5 s" in sweep._tables(rows, 2, 5.5)
-    assert "The person's pace: the scenario's default (4.5 s segments)" in sweep._tables(rows, 2)
+    assert f"The person's pace: the scenario's default ({scenarios.PICK_AND_PLACE_SEGMENT_S:g} s segments)" in sweep._tables(rows, 2)

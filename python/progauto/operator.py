@@ -352,7 +352,8 @@ class OperatorParams:
     demonstration, where kappa = 0), which this law reads as being held back. In the
     closed-loop pick-and-place with fixtures (seeds 0 and 1), 10 N slowed every
     demonstration to a pace of 0.75-0.8 and autonomy was not reached in 70 s even with
-    ``timing_std = 0``, which reaches it without adaptation (5-6 demonstrations); 30 N
+    ``timing_std = 0``, which reached it without adaptation (5-6 demonstrations, with the
+    defaults of that time and the 4.5 s pace); 30 N
     kept that case (6-7 demonstrations) and with ``timing_std = 0.05`` reached autonomy
     for seed 0 (6 demonstrations; none without adaptation) but not for seed 1."""
 

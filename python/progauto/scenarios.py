@@ -215,7 +215,7 @@ def run_modification(
     parameter nominal). The nominal person (5 % timing variation) reaches autonomy too,
     later (README, Results); the practised one makes the push come at a known cycle.
     ``from_cycle`` 6 (the 7th cycle) puts the push at 77-93 s (seeds 0-4), near the
-    paper's t ~ 74 s (Fig. 6); the default 150 s cover the modified cycle and four to
+    paper's t ~ 74 s (Fig. 6); the default 150 s cover the modified cycle and the three to
     five after it."""
     spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     task = pick_and_place_task(spec)
