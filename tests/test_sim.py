@@ -3,6 +3,7 @@ clear errors before a run starts."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -206,6 +207,20 @@ def test_segment_duration_sets_the_persons_pace() -> None:
     assert 0.8 < cue[5.5] - cue[4.5] < 1.25, cue
 
 
+def test_cli_help_names_the_scenarios_default_pace() -> None:
+    """The CLI states the default pace in its help without importing the scenarios (that
+    would load MuJoCo at parse time), so the figure is written twice: this keeps the two
+    equal."""
+    from progauto.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    run = next(a for a in sub.choices["run"]._actions if isinstance(a, argparse._SubParsersAction))
+    for parser in (sub.choices["demo"], sub.choices["sweep"], run.choices["pick-and-place"]):
+        flag = next(a for a in parser._actions if "--segment-duration" in a.option_strings)
+        assert flag.default is None  # resolved by the scenario
+        assert f"(default {scenarios.PICK_AND_PLACE_SEGMENT_S:g}," in (flag.help or ""), flag.help
+
+
 def test_cli_segment_duration_out_of_range() -> None:
     for bad in ("-1", "0", "601", "fast"):
         r = _cli("run", "pick-and-place", "--segment-duration", bad, "--duration", "1", "--no-progress")
@@ -326,7 +341,7 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
     stated: met on 3 of 5 seeds at the paper's pace (seeds 0-4 at 150 s: 5.4, 5.3, 4.4,
     4.8, 4.1 mm; `python benches/param_study.py modification '{}' --seeds 5`), asserted
     on two of those three. What limits it is the DMP's resolution: the modified segment
-    lasts about 6.7 s and 30 kernels spread over it smooth the push's onset: with 45
+    lasts about 6.6 s (seeds 1, 2) and 30 kernels spread over it smooth the push's onset: with 45
     kernels (`'{"n_kernels": 45}'`, same command) all five are within 2.2-2.8 mm. At the
     earlier 4.5 s pace all five were within 5 mm (2.8-4.1 mm)."""
     for m in modification_runs:
