@@ -177,7 +177,15 @@ class NumpyGuidedController:
         self.table_p = np.zeros((0, 3))
         self.table_q = np.zeros((0, 4))
         self.table_cap = np.zeros(0)
-        if P.sync_form == "projection" or P.ref_accel_lin > 0.0 or P.ref_accel_ang > 0.0:
+        self.table_accel = np.zeros((0, 6))
+        # The wrench budget's cap (path.rs wrench_cap), recomputed every
+        # damping_update_period cycles; the segment's first cycle starts the clock within
+        # the caps (controller.rs).
+        self.wrench_cap = math.inf
+        self.wrench_cap_age = 2**32 - 1
+        self.clock_unstarted = True
+        budget = P.ref_wrench_force > 0.0 or P.ref_wrench_torque > 0.0
+        if P.sync_form == "projection" or P.ref_accel_lin > 0.0 or P.ref_accel_ang > 0.0 or budget:
             self._roll_out_table(dmp)
 
     def _roll_out_table(self, dmp: Any) -> None:
@@ -201,29 +209,36 @@ class NumpyGuidedController:
             b_ang = math.sqrt(lim_ang / a_ang) if a_ang > 0.0 else math.inf
             return min(P.max_speedup, b_lin, b_ang)
 
-        ps, qs, caps = [self.p_d.copy()], [self.q_d.copy()], []
+        ps, qs, caps, accel = [self.p_d.copy()], [self.q_d.copy()], [], []
         for _ in range(1, n):
             a_lin = a_ang = 0.0
+            a_vec = np.zeros(6)
             for _ in range(every):
                 b = self.brackets()
-                a_lin = max(a_lin, float(np.linalg.norm(b[:3])) / self.tau_s**2)
-                a_ang = max(a_ang, float(np.linalg.norm(b[3:])) / self.tau_s**2)
+                l, g = float(np.linalg.norm(b[:3])) / self.tau_s**2, float(np.linalg.norm(b[3:])) / self.tau_s**2
+                if l > a_lin:
+                    a_lin, a_vec[:3] = l, b[:3] / self.tau_s**2
+                if g > a_ang:
+                    a_ang, a_vec[3:] = g, b[3:] / self.tau_s**2
                 self.z = self.z + h * b[:3]
                 self.p_d = self.p_d + h * self.z
                 self.w_s = self.w_s + h * b[3:]
                 self.q_d = quat_mul(quat_exp(0.5 * h * self.w_s), self.q_d)
                 self.x = self.x * math.exp(-self.alpha_x * h)
             caps.append(allow(a_lin, a_ang))
+            accel.append(a_vec)
             q = self.q_d if self.q_d @ qs[-1] >= 0.0 else -self.q_d
             ps.append(self.p_d.copy())
             qs.append(q.copy())
         b = self.brackets()
         caps.append(allow(float(np.linalg.norm(b[:3])) / self.tau_s**2, float(np.linalg.norm(b[3:])) / self.tau_s**2))
+        accel.append(b / self.tau_s**2)
         # Slowing down at max_phase_accel, the clock must be within every later allowance.
         slack = P.max_phase_accel * TABLE_STEP_S / P.max_speedup
         for i in range(len(caps) - 2, -1, -1):
             caps[i] = min(caps[i], caps[i + 1] + slack)
         self.table_p, self.table_q, self.table_cap = np.array(ps), np.array(qs), np.array(caps)
+        self.table_accel = np.array(accel)
         self.p_d, self.z, self.q_d, self.w_s, self.x = saved
 
     def projected_lead(self, p: np.ndarray, q: np.ndarray, reg: float) -> float:
@@ -325,9 +340,21 @@ class NumpyGuidedController:
         e = np.concatenate((e_p, e_o))
         return 1.0 + P.n_y * float(e @ (self.m_sync * v_d))
 
-    def update_clock(self, xi: float, dt: float) -> float:
-        """Advances tau; returns d(1/tau)/dt over the step."""
+    def update_clock(self, xi: float, dt: float, lam: np.ndarray) -> float:
+        """Advances tau; returns d(1/tau)/dt over the step (``lam``: Lambda_x, for the
+        wrench budget)."""
         P = self.P
+        first, self.clock_unstarted = self.clock_unstarted, False
+        cap = self.sigma_cap()
+        if P.ref_wrench_force > 0.0 or P.ref_wrench_torque > 0.0:
+            if len(self.table_accel) and self.wrench_cap_age >= P.damping_update_period:
+                self.wrench_cap = self.wrench_budget_cap(lam)
+                self.wrench_cap_age = 0
+            if len(self.table_accel):
+                self.wrench_cap_age += 1
+                cap = min(cap, self.wrench_cap)
+        if first and cap < self.tau_s / self.tau:
+            self.tau = self.tau_s / max(cap, P.delta)
         if P.sync_law == "printed":
             target = self.tau_s / (xi + P.delta) if xi > 0.0 else self.tau_s / P.delta
             tau_next = self.tau + dt * P.a_tau * (target - self.tau)
@@ -336,7 +363,7 @@ class NumpyGuidedController:
             self.tau = tau_next
             return s_dot
         sigma = self.tau_s / self.tau
-        cap = max(self.sigma_cap(), P.delta)
+        cap = max(cap, P.delta)
         target = min(min(max(max(xi, 0.0) + P.delta, P.delta), P.max_speedup), cap)
         bound = self.accel_bound()
         rate = min(max(P.a_tau * (target - sigma), -bound), bound)
@@ -344,6 +371,26 @@ class NumpyGuidedController:
         sigma_next = min(sigma_next, max(cap, sigma - dt * bound))
         self.tau = self.tau_s / sigma_next
         return (sigma_next - sigma) / dt / self.tau_s
+
+    def wrench_budget_cap(self, lam: np.ndarray) -> float:
+        """path.rs wrench_cap: min over the entries ahead of allow_j + slack (j - u)."""
+        P = self.P
+        force = P.ref_wrench_force if P.ref_wrench_force > 0.0 else math.inf
+        torque = P.ref_wrench_torque if P.ref_wrench_torque > 0.0 else math.inf
+        slack = P.max_phase_accel * TABLE_STEP_S / P.max_speedup
+        n = len(self.table_accel)
+        t_now = -self.tau_s * math.log(max(self.x, 1e-300)) / self.alpha_x
+        u = min(max(t_now / TABLE_STEP_S, 0.0), n - 1.0)
+        best = P.max_speedup
+        for j in range(int(math.floor(u)), n):
+            d = slack * max(j - u, 0.0)
+            if not d < best:
+                break
+            w = lam @ self.table_accel[j]
+            f, t = float(np.linalg.norm(w[:3])), float(np.linalg.norm(w[3:]))
+            allow = min(math.sqrt(force / f) if f > 0.0 else math.inf, math.sqrt(torque / t) if t > 0.0 else math.inf)
+            best = min(best, allow + d)
+        return best
 
     def sigma_cap(self) -> float:
         """The speed cap of the table at the current phase (path.rs sigma_cap)."""
@@ -477,7 +524,7 @@ class NumpyGuidedController:
                     )
                 )
                 xi += (P.sync_speed_gain * float(v_err0 @ mv) + r_x * float(x_in @ mv)) / (float(v_d @ mv) + reg)
-        s_dot = self.update_clock(xi, dt)
+        s_dot = self.update_clock(xi, dt, lam)
 
         # 5. Reference acceleration, v'_d and its derivative (omega'_d = Q_e omega_d Q_e^-1).
         a_d = s_dot * zw + s * s * b

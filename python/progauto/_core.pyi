@@ -60,6 +60,8 @@ class Params:
         phase_accel_ang: float = ...,
         ref_accel_lin: float = ...,
         ref_accel_ang: float = ...,
+        ref_wrench_force: float = ...,
+        ref_wrench_torque: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
@@ -120,6 +122,8 @@ class Params:
         phase_accel_ang: float = ...,
         ref_accel_lin: float = ...,
         ref_accel_ang: float = ...,
+        ref_wrench_force: float = ...,
+        ref_wrench_torque: float = ...,
         sync_speed_gain: float = ...,
         sync_offset_rate: float = ...,
         sync_offset_rate_free: float = ...,
@@ -204,6 +208,10 @@ class Params:
     def ref_accel_lin(self) -> float: ...
     @property
     def ref_accel_ang(self) -> float: ...
+    @property
+    def ref_wrench_force(self) -> float: ...
+    @property
+    def ref_wrench_torque(self) -> float: ...
     @property
     def sync_speed_gain(self) -> float: ...
     @property

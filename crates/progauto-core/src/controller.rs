@@ -317,6 +317,12 @@ pub struct Controller {
     damping_unit: Matrix6<f64>,
     damping_age: u32,
     damping_min_eig: f64,
+    /// The speed cap of the wrench budget (`ref_wrench_force`, `ref_wrench_torque`),
+    /// recomputed every `damping_update_period` cycles with the `Lambda_x` of then.
+    wrench_cap: f64,
+    wrench_cap_age: u32,
+    /// Set by `begin_segment`: the clock has not run in this segment yet.
+    clock_unstarted: bool,
     last_p: Vector3<f64>,
     last_q: Quat,
     has_measurement: bool,
@@ -417,6 +423,9 @@ impl Controller {
             damping_unit: Matrix6::zeros(),
             damping_age: u32::MAX,
             damping_min_eig: d_min,
+            wrench_cap: f64::INFINITY,
+            wrench_cap_age: u32::MAX,
+            clock_unstarted: false,
             last_p: Vector3::zeros(),
             last_q: quat::identity(),
             has_measurement: false,
@@ -564,6 +573,9 @@ impl Controller {
         let q = self.last_q / self.last_q.norm();
         self.recordings[self.active].clear();
         self.segment_untouched = true;
+        // A new path: the wrench cap is recomputed in the segment's first cycle.
+        self.wrench_cap_age = u32::MAX;
+        self.clock_unstarted = true;
         match self.skill.get(self.segment).and_then(|s| s.dmp.as_ref()) {
             Some(dmp) => {
                 // From the robot's pose, with the demonstration's initial twist (see
@@ -750,11 +762,15 @@ impl Controller {
     }
 
     /// Rolls out the path table of `segment` (outside the step): for the projection's
-    /// lead ([`SyncForm::Projection`]) and for the speed cap of `ref_accel_lin` /
-    /// `ref_accel_ang` (any form; no table when neither is in use).
+    /// lead ([`SyncForm::Projection`]) and for the speed caps of `ref_accel_lin` /
+    /// `ref_accel_ang` and `ref_wrench_force` / `ref_wrench_torque` (any form; no table
+    /// when none is in use).
     fn set_path(&mut self, segment: usize, dmp: &CartesianDmp) {
         let p = &self.params;
-        let capped = p.ref_accel_lin > 0.0 || p.ref_accel_ang > 0.0;
+        let capped = p.ref_accel_lin > 0.0
+            || p.ref_accel_ang > 0.0
+            || p.ref_wrench_force > 0.0
+            || p.ref_wrench_torque > 0.0;
         if (p.sync_form == SyncForm::Projection || capped) && segment < self.paths.len() {
             let limits = AccelLimits::from_params(p);
             self.paths[segment].refill(dmp, &limits);
@@ -990,10 +1006,37 @@ impl Controller {
             } else {
                 p.max_phase_accel
             };
-            let cap = self
-                .paths
-                .get(self.segment)
-                .map_or(f64::INFINITY, |t| t.sigma_cap(self.dmp_state.x));
+            let (mut cap, mut wrench_cap) = (f64::INFINITY, self.wrench_cap);
+            // The segment's first cycle with a running clock.
+            let first = std::mem::replace(&mut self.clock_unstarted, false);
+            if let Some(t) = self.paths.get(self.segment) {
+                cap = t.sigma_cap(self.dmp_state.x);
+                if (p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0)
+                    && self.wrench_cap_age >= p.damping_update_period
+                {
+                    let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
+                    wrench_cap = t.wrench_cap(
+                        self.dmp_state.x,
+                        &m.lambda,
+                        lim(p.ref_wrench_force),
+                        lim(p.ref_wrench_torque),
+                        &AccelLimits::from_params(p),
+                    );
+                    self.wrench_cap = wrench_cap;
+                    self.wrench_cap_age = 0;
+                }
+                self.wrench_cap_age = self.wrench_cap_age.saturating_add(1);
+            }
+            if p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0 {
+                cap = cap.min(wrench_cap);
+            }
+            if first && cap < self.clock.sigma() {
+                // The caps look ahead for the clock to slow down in time, but a segment
+                // starts at sigma = 1 with the demonstration's initial acceleration (large
+                // where the person's cue came mid-motion): start the clock within the
+                // cap instead of slowing it down from above it.
+                self.clock.tau = self.clock.tau_s / cap.max(p.delta);
+            }
             self.clock.update_capped(xi, dt, p, bound, cap);
             let s_dot = self.clock.rate_dot();
             a_d = zw * s_dot + brackets * (s * s);

@@ -49,8 +49,14 @@
 //! ```
 //!
 //!   (kernel overlap 0.5, four LWR passes). The error falls as about N^-3 up to N = 30 and
-//!   flattens after: the default `N = 30` is 14x inside the 50 um / 0.5 mrad budget of the
-//!   issue, at 11 kernels evaluated per step. One plain LWR pass (no backfitting) gave
+//!   flattens after: `N = 30` is 14x inside the 50 um / 0.5 mrad budget of the issue, at
+//!   11 kernels evaluated per step (the window is in kernels, so the step's cost does not
+//!   grow with N). The default is `N = 40`, from a second curve: re-learning a segment
+//!   modified by a push (the issue's 5 mm between the re-fitted path and the modified
+//!   execution; a 6.6 s segment whose detour starts within 0.2 s) needs the finer
+//!   resolution. `python benches/param_study.py modification '{"n_kernels": N}' --seeds 5`:
+//!   30 kernels 4.2-5.5 mm (2 of 5 over), 40 kernels 1.6-3.5 mm (45 kernels, with the
+//!   earlier, softer finger servo of the shipped arm: 2.2-2.8 mm). One plain LWR pass (no backfitting) gave
 //!   677 um at N = 50 and 75 um at N = 150 on the same demonstration; explicit Euler with
 //!   continuous-time targets costs about 60 um on its own (DESIGN.md). The fit's cost is
 //!   in BENCHMARKS.md.

@@ -181,6 +181,17 @@ pub struct Params {
     /// 3 rad/s^2 (first demonstrations: pick-and-place up to 1 rad/s^2, Fig. 8's pure
     /// rotation 1.7 rad/s^2).
     pub ref_accel_ang: f64,
+    /// Wrench budget of the reference's own acceleration, force part, N (0: none): the
+    /// phase rate is also capped so that `|[Lambda_x sigma^2 a_nom]_lin|` stays within it
+    /// along the path ahead, with the `Lambda_x` of now
+    /// ([`crate::path::PathTable::wrench_cap`], recomputed every
+    /// `damping_update_period` cycles). `ref_accel_lin` bounds the acceleration; this
+    /// bounds what it costs on the arm, which grows with `Lambda_x` (Fig. 8's seed 7:
+    /// 2.26 N m at the acceleration caps). The deceleration of the clock and `C_x v` are
+    /// outside the budget, so it sits below the 20 N / 2 N m.
+    pub ref_wrench_force: f64,
+    /// The torque part of [`Params::ref_wrench_force`], N m (0: none).
+    pub ref_wrench_torque: f64,
 
     // ---- virtual fixture (12)-(23) ----
     /// `r_bar`, fixture radius in position, m. Paper: 0.02.
@@ -278,7 +289,7 @@ impl Default for Params {
             alpha_y: 10.0,
             beta_y: 2.5,
             alpha_x: 1.0,
-            n_kernels: 30,
+            n_kernels: 40,
             kernel_overlap: 0.5,
             n_y: 100.0,
             a_tau: 100.0,
@@ -300,6 +311,8 @@ impl Default for Params {
             phase_accel_ang: 1.0,
             ref_accel_lin: 1.0,
             ref_accel_ang: 3.0,
+            ref_wrench_force: 15.0,
+            ref_wrench_torque: 1.5,
             r_bar: 0.02,
             theta_bar: 10f64.to_radians(),
             k_vf: 0.1,
@@ -490,6 +503,20 @@ impl Params {
             0.0,
             1e3,
             "in [0, 1e3] (rad/s^2; 0: no limit)",
+        )?;
+        within(
+            "ref_wrench_force",
+            self.ref_wrench_force,
+            0.0,
+            1e4,
+            "in [0, 1e4] (N; 0: no limit)",
+        )?;
+        within(
+            "ref_wrench_torque",
+            self.ref_wrench_torque,
+            0.0,
+            1e4,
+            "in [0, 1e4] (N m; 0: no limit)",
         )?;
         positive("r_bar", self.r_bar)?;
         if !(self.theta_bar > 0.0 && self.theta_bar < std::f64::consts::PI) {

@@ -52,7 +52,7 @@
 //! (outside the 1 kHz step), at 1 ms steps: 0.86 ms for the benchmark's 4 s segment
 //! (`dmp/path_table`; the fit itself takes longer, BENCHMARKS.md).
 
-use nalgebra::Vector3;
+use nalgebra::{Matrix6, Vector3, Vector6};
 
 use crate::dmp::CartesianDmp;
 use crate::quaternion::{self as quat, Quat};
@@ -115,6 +115,11 @@ pub struct PathTable {
     pub q: Vec<Quat>,
     /// Largest relative phase rate `sigma` at each entry ([`Self::sigma_cap`]).
     pub cap: Vec<f64>,
+    /// The nominal acceleration (at `tau = tau_s`) from each entry to the next: the
+    /// translational and the rotational part each taken at the rollout step where its
+    /// norm is largest, `[a_lin; alpha]` (m/s^2, rad/s^2). For the wrench cap
+    /// ([`Self::wrench_cap`]).
+    pub accel: Vec<Vector6<f64>>,
     /// `tau_s` of the DMP, s.
     pub tau_s: f64,
     /// `alpha_x` of the DMP.
@@ -155,14 +160,16 @@ impl PathTable {
         let every = (PATH_TABLE_STEP_S / ROLLOUT_STEP_S).round().max(1.0) as usize;
         let dt = PATH_TABLE_STEP_S / every as f64;
         let n = (span / PATH_TABLE_STEP_S).ceil().max(1.0) as usize + 1;
-        let (p, q, caps) = (&mut self.p, &mut self.q, &mut self.cap);
+        let (p, q, caps, accel) = (&mut self.p, &mut self.q, &mut self.cap, &mut self.accel);
         p.clear();
         q.clear();
         caps.clear();
+        accel.clear();
         let capacity = n.div_ceil(CAPACITY_BLOCK) * CAPACITY_BLOCK;
         p.reserve_exact(capacity);
         q.reserve_exact(capacity);
         caps.reserve_exact(capacity);
+        accel.reserve_exact(capacity);
         let mut st = dmp.start_state(
             Vector3::from(dmp.start_p),
             quat::positive(&Quat::from(dmp.start_q)),
@@ -190,13 +197,22 @@ impl PathTable {
         q.push(st.q);
         for _ in 1..n {
             let (mut a_lin, mut a_ang) = (0.0_f64, 0.0_f64);
+            let mut a_vec = Vector6::zeros();
             for _ in 0..every {
                 let r = dmp.step(&mut st, dt, s, 0.0);
-                a_lin = a_lin.max(r.a.fixed_rows::<3>(0).norm());
-                a_ang = a_ang.max(r.a.fixed_rows::<3>(3).norm());
+                let (l, g) = (r.a.fixed_rows::<3>(0).norm(), r.a.fixed_rows::<3>(3).norm());
+                if l > a_lin {
+                    a_lin = l;
+                    a_vec.fixed_rows_mut::<3>(0).copy_from(&r.a.fixed_rows::<3>(0));
+                }
+                if g > a_ang {
+                    a_ang = g;
+                    a_vec.fixed_rows_mut::<3>(3).copy_from(&r.a.fixed_rows::<3>(3));
+                }
             }
             // The allowance of the entry just left (the steps from it to this one).
             caps.push(allow(a_lin, a_ang));
+            accel.push(a_vec);
             p.push(st.p);
             // Keep the sign continuous (the exponential map does; this guards the table).
             let last = q[q.len() - 1];
@@ -208,16 +224,89 @@ impl PathTable {
             r.a.fixed_rows::<3>(0).norm(),
             r.a.fixed_rows::<3>(3).norm(),
         ));
-        let slack = if limits.sigma_max.is_finite() {
-            limits.sigma_dot * PATH_TABLE_STEP_S / limits.sigma_max
-        } else {
-            f64::INFINITY
-        };
+        accel.push(r.a);
+        let slack = Self::slack(limits);
         for i in (0..caps.len().saturating_sub(1)).rev() {
             caps[i] = caps[i].min(caps[i + 1] + slack);
         }
         self.tau_s = tau_s;
         self.alpha_x = dmp.alpha_x;
+    }
+
+    /// How much the phase rate can fall from one entry to the next: the clock slows down
+    /// at `sigma_dot` at most and passes an entry's `h` of nominal time in at least
+    /// `h / sigma_max` s.
+    fn slack(limits: &AccelLimits) -> f64 {
+        if limits.sigma_max.is_finite() {
+            limits.sigma_dot * PATH_TABLE_STEP_S / limits.sigma_max
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// The speed cap of a wrench budget at phase `x`, for the task-space inertia `lambda`
+    /// of now: the largest `sigma` such that the feedforward of the reference's own
+    /// acceleration, `Lambda_x sigma^2 a_nom`, stays within `force` (N) and `torque`
+    /// (N m) at every entry ahead that the clock could not slow down for in time.
+    ///
+    /// ```text
+    /// allow_j = min( sqrt(force / |[Lambda_x a_nom,j]_lin|), sqrt(torque / |[Lambda_x a_nom,j]_ang|) )
+    /// cap(x)  = min_{j >= u(x)} ( allow_j + slack (j - u(x)) ),   slack = sigma_dot h / sigma_max
+    /// ```
+    ///
+    /// `u(x)` the table index of the phase. This is the backward pass of
+    /// [`Self::refill`] evaluated at run time, because `Lambda_x` is known only then
+    /// (the configuration along a path is not the demonstration's when the robot is off
+    /// it); `Lambda_x` of now stands in for the `Lambda_x` ahead. The scan stops where the
+    /// slack alone reaches the best cap (at most `sigma_max / slack` entries: 113 at the
+    /// defaults). The deceleration `sigma-dot v_nom` and the Coriolis term `C_x v` are not
+    /// in the budget: leave them a margin. `infinity` for an empty table or no budget.
+    #[must_use]
+    pub fn wrench_cap(
+        &self,
+        x: f64,
+        lambda: &Matrix6<f64>,
+        force: f64,
+        torque: f64,
+        limits: &AccelLimits,
+    ) -> f64 {
+        let n = self.accel.len();
+        if n == 0 || !(force.is_finite() || torque.is_finite()) {
+            return f64::INFINITY;
+        }
+        let slack = Self::slack(limits);
+        let u = (self.nominal_time(x) / PATH_TABLE_STEP_S).clamp(0.0, (n - 1) as f64);
+        let mut best = limits.sigma_max;
+        let mut j = u.floor() as usize;
+        while j < n {
+            let d = slack * (j as f64 - u).max(0.0);
+            if !(d < best) {
+                break;
+            }
+            let w = lambda * self.accel[j];
+            let f = w.fixed_rows::<3>(0).norm();
+            let t = w.fixed_rows::<3>(3).norm();
+            let b_f = if f > 0.0 {
+                (force / f).sqrt()
+            } else {
+                f64::INFINITY
+            };
+            let b_t = if t > 0.0 {
+                (torque / t).sqrt()
+            } else {
+                f64::INFINITY
+            };
+            let allow = b_f.min(b_t);
+            if allow + d < best {
+                best = allow + d;
+            }
+            j += 1;
+        }
+        if best.is_nan() {
+            limits.sigma_max
+        } else {
+            best
+        }
     }
 
     /// The largest relative phase rate at phase `x` (linear interpolation of the cap,
@@ -474,6 +563,113 @@ mod tests {
         assert!(table.cap.iter().all(|&c| c == p.max_speedup));
         // No limits: no cap.
         assert!(PathTable::from_dmp(&dmp).sigma_cap(0.5).is_infinite());
+    }
+
+    /// As [`drive`], capped by the wrench budget of `table` for `lambda` (recomputed every
+    /// step); returns the largest force and torque parts of `Lambda sigma^2 a_nom` and the
+    /// smallest sigma once it has first reached sigma_max.
+    fn drive_wrench(
+        dmp: &CartesianDmp,
+        table: &PathTable,
+        lambda: &Matrix6<f64>,
+        budget: (f64, f64),
+        p: &Params,
+    ) -> (f64, f64, f64) {
+        let limits = AccelLimits::from_params(p);
+        let mut st = dmp.start_state(Vector3::from(dmp.start_p), Quat::from(dmp.start_q));
+        let mut clock = crate::sync::PhaseClock::new(dmp.tau_s);
+        let (mut f, mut t) = (0.0_f64, 0.0_f64);
+        let mut slowest = f64::INFINITY;
+        let mut reached = false;
+        for _ in 0..20_000 {
+            let cap = table.wrench_cap(st.x, lambda, budget.0, budget.1, &limits);
+            clock.update_capped(1e6, 1e-3, p, p.max_phase_accel, cap);
+            let s = clock.rate();
+            let (r, _) = dmp.reference(&st, s, 0.0);
+            let w = lambda * r.a;
+            f = f.max(w.fixed_rows::<3>(0).norm());
+            t = t.max(w.fixed_rows::<3>(3).norm());
+            reached |= clock.sigma() >= p.max_speedup - 1e-9;
+            if reached {
+                slowest = slowest.min(clock.sigma());
+            }
+            let _ = dmp.step(&mut st, 1e-3, s, 0.0);
+            if table.nominal_time(st.x) > table.tau_s {
+                break;
+            }
+        }
+        (f, t, slowest)
+    }
+
+    /// A task-space inertia with the coupling of a real arm's: SPD, off-diagonal blocks.
+    fn coupled_lambda() -> Matrix6<f64> {
+        let a = Matrix6::from_fn(|i, j| ((i * 7 + j * 3) % 5) as f64 * 0.1 - 0.2);
+        a * a.transpose() + Matrix6::from_diagonal(&Vector6::new(3.0, 3.0, 3.0, 0.3, 0.3, 0.3))
+    }
+
+    #[test]
+    fn the_wrench_cap_keeps_the_feedforward_within_its_budget() {
+        // The reference's own acceleration times Lambda_x stays within the budget (set
+        // at 60 % of the uncapped peaks) with a coupled Lambda_x; the cap acts; a budget
+        // above the peaks leaves sigma_max.
+        let (dmp, table) = fitted();
+        let p = Params::default();
+        let lambda = coupled_lambda();
+        let (free_f, free_t, _) = drive_wrench(&dmp, &table, &lambda, (f64::INFINITY, f64::INFINITY), &p);
+        assert!(free_f > 0.0 && free_t > 0.0);
+        let budget = (0.6 * free_f, 0.6 * free_t);
+        let (f, t, slowest) = drive_wrench(&dmp, &table, &lambda, budget, &p);
+        // Within the budget (2 % for the table's 20 ms blocks: each entry keeps the
+        // largest acceleration of its block per part, not of their combination).
+        assert!(f <= 1.02 * budget.0, "force {f} > {}", budget.0);
+        assert!(t <= 1.02 * budget.1, "torque {t} > {}", budget.1);
+        assert!(slowest < 0.95 * p.max_speedup, "slowest sigma {slowest}");
+        // A heavier arm (4 Lambda) halves the cap where it binds: same budget, same wrench.
+        let (f4, t4, _) = drive_wrench(&dmp, &table, &(lambda * 4.0), budget, &p);
+        assert!(f4 <= 1.02 * budget.0 && t4 <= 1.02 * budget.1, "{f4} {t4}");
+        let x = (-dmp.alpha_x * 0.3).exp();
+        let limits = AccelLimits::from_params(&p);
+        let c1 = table.wrench_cap(x, &lambda, budget.0 * 1e-6, budget.1 * 1e-6, &limits);
+        let c4 = table.wrench_cap(x, &(lambda * 4.0), budget.0 * 1e-6, budget.1 * 1e-6, &limits);
+        assert!((c4 - 0.5 * c1).abs() <= 1e-12 * c1, "{c1} {c4}");
+        // A budget above the peaks at sigma_max leaves sigma_max.
+        let loose = (10.0 * free_f, 10.0 * free_t);
+        for k in 0..50 {
+            let x = (-dmp.alpha_x * k as f64 / 50.0).exp();
+            assert_eq!(table.wrench_cap(x, &lambda, loose.0, loose.1, &limits), p.max_speedup);
+        }
+        // No table: no cap.
+        let empty = PathTable::default();
+        assert!(empty.wrench_cap(0.5, &lambda, 1.0, 1.0, &limits).is_infinite());
+    }
+
+    #[test]
+    fn with_unit_inertia_the_wrench_cap_is_the_acceleration_cap() {
+        // Lambda = I: the run-time pass equals the install-time pass of refill with the
+        // same limits (force = lin, torque = ang), at every phase.
+        let (dmp, _) = fitted();
+        let p = Params::default();
+        let limits = AccelLimits {
+            lin: 0.05,
+            ang: 0.2,
+            sigma_max: p.max_speedup,
+            sigma_dot: p.max_phase_accel,
+        };
+        let table = PathTable::from_dmp_limited(&dmp, &limits);
+        let eye = Matrix6::identity();
+        // Just past each entry (at an entry itself the rounding of ln decides which of
+        // two neighbouring intervals the phase is in).
+        let mut bound = 0;
+        for i in 0..table.cap.len() - 1 {
+            let u = i as f64 + 1e-7;
+            let x = (-dmp.alpha_x * u * PATH_TABLE_STEP_S / dmp.tau_s).exp();
+            let run_time = table.wrench_cap(x, &eye, limits.lin, limits.ang, &limits);
+            let install = table.sigma_cap(x);
+            assert!((run_time - install).abs() <= 1e-6, "entry {i}: {run_time} vs {install}");
+            bound += usize::from(install < p.max_speedup);
+        }
+        // The limits bind on part of the path.
+        assert!(bound > 10, "{bound} entries capped");
     }
 
     #[test]

@@ -292,9 +292,11 @@ fn after_a_rest_the_projected_lead_follows_a_pure_rotation() {
         ..Params::default()
     });
     let projection = rest_then_turn(Params::default());
-    // Measured: 0.90 rad along v_d, 0.39 rad projected (the lead is seen once the turn
-    // outweighs the 5 mm offset, about 0.1 rad, and the DMP catches up at sigma_max = 2).
-    assert!(time_offset > 0.8, "time offset form: {time_offset} rad");
+    // Measured: 0.75 rad of the 1 rad turn along v_d, 0.03 rad projected (the lead is
+    // seen once the turn outweighs the 5 mm offset, about 0.1 rad, and the DMP catches
+    // up). Along v_d the lag depends on what is left of v_d at the learned rest: 0.91
+    // rad with 30 kernels, 0.75 rad with the default 40 (the bound was 0.8, set at 30).
+    assert!(time_offset > 0.6, "time offset form: {time_offset} rad");
     assert!(
         projection < 0.5 * time_offset,
         "projection: {projection} rad"

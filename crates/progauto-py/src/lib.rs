@@ -552,7 +552,7 @@ macro_rules! params_getters {
 params_getters!(
     alpha_y: f64, beta_y: f64, alpha_x: f64, n_kernels: usize, kernel_overlap: f64,
     n_y: f64, a_tau: f64, delta: f64, deadband_position_m: f64, deadband_orientation_rad: f64,
-    sync_weights: Option<[f64; 6]>, max_speedup: f64, max_phase_accel: f64, phase_accel_lin: f64, phase_accel_ang: f64, ref_accel_lin: f64, ref_accel_ang: f64, sync_speed_gain: f64,
+    sync_weights: Option<[f64; 6]>, max_speedup: f64, max_phase_accel: f64, phase_accel_lin: f64, phase_accel_ang: f64, ref_accel_lin: f64, ref_accel_ang: f64, ref_wrench_force: f64, ref_wrench_torque: f64, sync_speed_gain: f64,
     sync_offset_rate: f64, sync_offset_rate_free: f64, sync_force_compliance: f64, sync_torque_compliance: f64, sync_projection_speed_ref: f64,
     r_bar: f64, theta_bar: f64, k_vf: f64, fixtures_enabled: bool,
     lambda_1: f64, lambda_2: f64, gamma_1: f64, gamma_2: f64, f_r: f64, f_min: f64,

@@ -38,6 +38,11 @@
     r 0.045 m, 0.06 m long) fixed to the flange, two 0.25 kg fingers (solid boxes
     0.02 x 0.012 x 0.08 m) on slide joints, total 1.10 kg. Finger joint 0 = fully open (the
     reference position Pinocchio locks them at); closing is positive, up to 0.038 m each.
+    Finger servo kp 5000 N/m, kv 70 N s/m (critically damped for 0.25 kg, 22 Hz): the
+    BH8's fingers are driven through worm gears and do not yield to the arm's motion; with
+    the earlier kp 200 / kv 10 (4.5 Hz) they swung under the arm's accelerations, a wrench
+    the controller's locked-finger model does not contain (2.2 N on Fig. 8 seed 0, about a
+    third of its energy residual; README, Known limits).
     Tool point: site "ee", 0.12 m beyond the flange, between the fingertips, z axis along the
     approach direction.
 
@@ -139,8 +144,8 @@
     <motor name="lwr_motor_5" joint="lwr_joint_5" gear="1" ctrllimited="true" ctrlrange="-100 100"/>
     <motor name="lwr_motor_6" joint="lwr_joint_6" gear="1" ctrllimited="true" ctrlrange="-38 38"/>
     <motor name="lwr_motor_7" joint="lwr_joint_7" gear="1" ctrllimited="true" ctrlrange="-38 38"/>
-    <position name="finger_left_act" joint="finger_left_joint" kp="200" kv="10" ctrllimited="true" ctrlrange="0 0.038"/>
-    <position name="finger_right_act" joint="finger_right_joint" kp="200" kv="10" ctrllimited="true" ctrlrange="0 0.038"/>
+    <position name="finger_left_act" joint="finger_left_joint" kp="5000" kv="70" ctrllimited="true" ctrlrange="0 0.038"/>
+    <position name="finger_right_act" joint="finger_right_joint" kp="5000" kv="70" ctrllimited="true" ctrlrange="0 0.038"/>
     <!-- END LWR4+ actuators -->
   </actuator>
 </mujoco>

@@ -151,8 +151,8 @@
     <motor name="lwr_motor_5" joint="lwr_joint_5" gear="1" ctrllimited="true" ctrlrange="-100 100"/>
     <motor name="lwr_motor_6" joint="lwr_joint_6" gear="1" ctrllimited="true" ctrlrange="-38 38"/>
     <motor name="lwr_motor_7" joint="lwr_joint_7" gear="1" ctrllimited="true" ctrlrange="-38 38"/>
-    <position name="finger_left_act" joint="finger_left_joint" kp="200" kv="10" ctrllimited="true" ctrlrange="0 0.038"/>
-    <position name="finger_right_act" joint="finger_right_joint" kp="200" kv="10" ctrllimited="true" ctrlrange="0 0.038"/>
+    <position name="finger_left_act" joint="finger_left_joint" kp="5000" kv="70" ctrllimited="true" ctrlrange="0 0.038"/>
+    <position name="finger_right_act" joint="finger_right_joint" kp="5000" kv="70" ctrllimited="true" ctrlrange="0 0.038"/>
     <!-- END LWR4+ actuators -->
   </actuator>
 </mujoco>
