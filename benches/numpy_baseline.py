@@ -344,7 +344,6 @@ class NumpyGuidedController:
         """Advances tau; returns d(1/tau)/dt over the step (``lam``: Lambda_x, for the
         wrench budget)."""
         P = self.P
-        first, self.clock_unstarted = self.clock_unstarted, False
         cap = self.sigma_cap()
         if P.ref_wrench_force > 0.0 or P.ref_wrench_torque > 0.0:
             if len(self.table_accel) and self.wrench_cap_age >= P.damping_update_period:
@@ -353,8 +352,6 @@ class NumpyGuidedController:
             if len(self.table_accel):
                 self.wrench_cap_age += 1
                 cap = min(cap, self.wrench_cap)
-        if first and cap < self.tau_s / self.tau:
-            self.tau = self.tau_s / max(cap, P.delta)
         if P.sync_law == "printed":
             target = self.tau_s / (xi + P.delta) if xi > 0.0 else self.tau_s / P.delta
             tau_next = self.tau + dt * P.a_tau * (target - self.tau)
@@ -470,6 +467,18 @@ class NumpyGuidedController:
         c_x: np.ndarray,
     ) -> StepResult:
         P = self.P
+
+        # 0. The segment's first cycle starts the clock, and this cycle's reference,
+        # within the caps (controller.rs guided_step).
+        if self.clock_unstarted:
+            self.clock_unstarted = False
+            cap = self.sigma_cap()
+            if (P.ref_wrench_force > 0.0 or P.ref_wrench_torque > 0.0) and len(self.table_accel):
+                self.wrench_cap = self.wrench_budget_cap(lam)
+                self.wrench_cap_age = 0
+                cap = min(cap, self.wrench_cap)
+            if cap < self.tau_s / self.tau:
+                self.tau = self.tau_s / max(cap, P.delta)
 
         # 1. DMP reference at the current state, phase rate s = 1/tau of this cycle.
         s = 1.0 / self.tau

@@ -442,12 +442,13 @@ CORE_WHAT = {
     "controller_step/guided_diag_lambda": "guided with a diagonal Lambda_x",
     "controller_step/autonomous": "autonomous segment up to its end by convergence",
     "controller_step/autonomous_period10": "the same, damping_update_period = 10",
-    "dmp/step": "CartesianDmp::step over a rollout (N = 30)",
+    "dmp/step": "CartesianDmp::step over a rollout (the default N)",
     "dmp/forcing": "forcing term (11 kernels in the window)",
     "dmp/reference": "reference() (brackets + forcing)",
     "dmp/advance_with": "integrator step",
     "dmp/path_table": "path table of the projection form (rollout at fit, outside the step)",
     "dmp/path_lead": "projected lead (pruned search of a 126-entry window; every step of the default form), 3 mm and 0.05 rad off the path",
+    "dmp/wrench_cap": "the wrench budget's cap, longest scan (113 entries ahead; every damping_update_period-th step)",
     "damping/damping_arm_lambda": "impedance::damping, coupled Lambda_x (the recomputation)",
     "damping/damping_diag_lambda": "the same, diagonal Lambda_x",
     "taskspace/task_space_7": "task_space::<7> (Lambda_x, C_x, J_bar)",
@@ -538,7 +539,7 @@ def core_section(core: dict[str, Any] | None, py_default_period: int | None) -> 
         ((float(k.split("/")[1].rstrip("s")), k) for k in b if k.startswith("dmp_fit_length/")),
     )
     if lengths:
-        md += "### DMP fit: growth with the demonstration's length (N = 30, 1 kHz)\n\n"
+        md += "### DMP fit: growth with the demonstration's length (the default N, 1 kHz)\n\n"
         rows = []
         xs, ys = [], []
         for dur, k in lengths:

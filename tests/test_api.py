@@ -401,6 +401,8 @@ def test_params_replace() -> None:
         ({"phase_accel_ang": float("nan")}, "phase_accel_ang"),
         ({"ref_accel_lin": -0.5}, "ref_accel_lin"),
         ({"ref_accel_ang": float("inf")}, "ref_accel_ang"),
+        ({"ref_wrench_force": -1.0}, "ref_wrench_force"),
+        ({"ref_wrench_torque": float("nan")}, "ref_wrench_torque"),
         ({"sync_form": "projected"}, "sync_form"),
         ({"fixtures_enabled": 1}, "fixtures_enabled"),
         ({"kappa_0": 1.5}, "kappa_0"),
@@ -493,7 +495,8 @@ def test_dmp_rollout_reproduces_the_demonstration(
     assert rp.shape == (len(t), 3) and rq.shape == (len(t), 4)
     assert rp.dtype == np.float64 and rq.dtype == np.float64
     rms = float(np.sqrt(np.mean(np.sum((rp - p) ** 2, axis=1))))
-    # Measured: 2.2 um RMS, 6.9 um max on this 3 s, 0.4 m reach (30 kernels, 1 kHz).
+    # Measured: 0.96 um RMS, 2.8 um max on this 3 s, 0.4 m reach (40 kernels, 1 kHz; 2.2
+    # and 6.9 um with 30).
     assert rms < 10e-6, rms
     assert np.abs(rp - p).max() < 20e-6
     ang = 2.0 * np.arccos(np.clip(np.abs(np.sum(rq * q, axis=1)), 0.0, 1.0))

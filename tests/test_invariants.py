@@ -42,6 +42,8 @@ def param_sets(draw: st.DrawFn) -> pa.Params:
         "phase_accel_ang": draw(st.sampled_from([0.0, 0.3, 1.0, 10.0])),
         "ref_accel_lin": draw(st.sampled_from([0.0, 0.05, 1.0, 10.0])),
         "ref_accel_ang": draw(st.sampled_from([0.0, 0.1, 3.0, 30.0])),
+        "ref_wrench_force": draw(st.sampled_from([0.0, 0.5, 15.0, 200.0])),
+        "ref_wrench_torque": draw(st.sampled_from([0.0, 0.05, 1.5, 20.0])),
         "sync_offset_rate": draw(st.floats(0.0, 50.0)),
         "sync_offset_rate_free": draw(st.floats(0.0, 50.0)),
         "sync_force_compliance": draw(st.floats(0.0, 0.05)),

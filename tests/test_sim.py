@@ -317,7 +317,7 @@ def test_without_fixtures_more_demonstrations_and_larger_error() -> None:
 
 @pytest.fixture(scope="module")
 def modification_runs() -> list[dict]:
-    return [scenarios.run_modification(seed=s, duration_s=110.0)[0] for s in (2, 3)]
+    return [scenarios.run_modification(seed=s, duration_s=150.0)[0] for s in (2, 3)]
 
 
 def test_modification_is_penetrated_reentered_relearned(modification_runs: list[dict]) -> None:
@@ -337,29 +337,37 @@ def test_modification_is_penetrated_reentered_relearned(modification_runs: list[
 
 
 def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> None:
-    """The issue's 5 mm between the re-fitted DMP and the modified execution. Regime,
-    stated: met on 3 of 5 seeds at the paper's pace (seeds 0-4 at 150 s: 5.4, 5.3, 4.4,
-    4.8, 4.1 mm; `python benches/param_study.py modification '{}' --seeds 5`), asserted
-    on two of those three. What limits it is the DMP's resolution: the modified segment
-    lasts about 6.6 s (seeds 1, 2) and 30 kernels spread over it smooth the push's onset: with 45
-    kernels (`'{"n_kernels": 45}'`, same command) all five are within 2.2-2.8 mm. At the
-    earlier 4.5 s pace all five were within 5 mm (2.8-4.1 mm)."""
+    """The issue's 5 mm between the re-fitted DMP and the modified execution. Met on all
+    five seeds 0-4 at 150 s (1.6-3.5 mm; `python benches/param_study.py modification '{}'
+    --seeds 5`), asserted on two. What limits it is the DMP's resolution: the modified
+    segment lasts about 6.6 s and its detour starts within 0.2 s; with the earlier 30
+    kernels (`'{"n_kernels": 30}'`, same command) the re-fit smoothed the push's onset and
+    two of five were over (4.2-5.5 mm), which is why the default is 40 (dmp.rs)."""
     for m in modification_runs:
         assert m["relearned_path_max_deviation_m"] <= 0.005
 
 
-@pytest.mark.xfail(strict=True, reason="known limit (README): after a modification the teaching loop converges again only slowly "
-                   "and the bounds break meanwhile")
-def test_modification_keeps_the_energy_and_feedforward_bounds(modification_runs: list[dict]) -> None:
-    """The issue's bounds hold in every run, also around a modification: not met
-    (measured, seeds 0-4, 150 s, the paper's pace: energy residual 0.014-0.045 J; peak
-    feedforward 8.4-12.3 N, under the bound since the speed cap along the learned path,
-    and 1.76-2.42 N m, over 2 N m on seed 2, in the cycles after the modification). On
-    the two seeds here, 110 s, a bound breaks too (measured: the test xfails)."""
+def test_modification_keeps_the_feedforward_bounds(modification_runs: list[dict]) -> None:
+    """Peak feedforward within 20 N and 2 N m around a modification, seeds 2 and 3,
+    150 s (seeds 0-4: 7.7-12.5 N and 1.53-1.89 N m). Measured, and this fails without the
+    wrench budget on the reference (`ref_wrench_force = ref_wrench_torque = 0`): seed 2
+    reaches 2.28 N m at 141 s; before the segment's clock started within the caps (this
+    session), seed 2's 2.49 N m came from the demonstration's initial acceleration at a
+    segment start, outside every look-ahead cap."""
     for m in modification_runs:
-        assert m["energy_balance_max_J"] <= 0.01
         assert m["peak_feedforward_N"] < 20.0
         assert m["peak_feedforward_Nm"] < 2.0
+
+
+@pytest.mark.xfail(strict=True, reason="known limit (README): after a modification the robot spends tens of seconds off "
+                   "the reference at kappa = 0 and the energy residual, as DESIGN.md defines it, passes 0.01 J")
+def test_modification_keeps_the_energy_bound(modification_runs: list[dict]) -> None:
+    """The issue's energy bound holds in every run, also around a modification: not met
+    (measured, seeds 0-4, 150 s: 0.011-0.027 J; 0.014-0.045 J with the earlier finger
+    servo and 30 kernels). On the two seeds here it breaks too (measured: the test
+    xfails)."""
+    for m in modification_runs:
+        assert m["energy_balance_max_J"] <= 0.01
 
 
 
@@ -392,12 +400,15 @@ def test_sync_comparison_orientation_synchronisation_hands_over_earlier(sync_run
 def test_position_only_synchronisation_keeps_the_feedforward_bounds() -> None:
     """Fig. 8's position-only variant, seed 3, 70 s (nominal person): it never hands over,
     its DMP lags the turn and races to catch up, and each guided repetition it is
-    re-fitted to is faster than the last. The speed cap (`ref_accel_lin` 1 m/s^2,
-    `ref_accel_ang` 3 rad/s^2: sigma^2 |a_nom| bounded along the learned path) keeps the
-    feedforward within the issue's bounds. Measured, and this fails without the cap
-    (`ref_accel_lin = ref_accel_ang = 0`): 24.1 N and 6.08 N m; with it 6.6 N and
-    1.47 N m. Its energy residual is over the 0.01 J bound either way (0.056 J with the
-    cap, 0.069 J without; README, Known limits), so that is not asserted here."""
+    re-fitted to is faster than the last. The speed caps along the learned path (the
+    acceleration cap `ref_accel_lin` 1 m/s^2, `ref_accel_ang` 3 rad/s^2 on sigma^2
+    |a_nom|, and the wrench budget `ref_wrench_force` 15 N, `ref_wrench_torque` 1.5 N m on
+    Lambda_x sigma^2 a_nom) keep the feedforward within the issue's bounds. Measured, and
+    this fails without both (`ref_accel_* = ref_wrench_* = 0`): 26.3 N and 5.82 N m;
+    either alone holds (the acceleration cap 5.4 N and 1.21 N m, as with both; the
+    budget 9.8 N and 1.85 N m). Its energy residual is over the 0.01 J bound either way
+    (0.027 J with the caps, 0.032 J without; README, Known limits), so that is not
+    asserted here."""
     from progauto.metrics import run_metrics
     from progauto.operator import OperatorParams
     from progauto.robot import load_robot

@@ -358,6 +358,24 @@ fn bench_dmp(c: &mut Criterion) {
             )
         })
     });
+    // The wrench budget's cap (every damping_update_period cycles in the step): the
+    // longest scan, a budget no entry reaches, so it runs until the slack alone reaches
+    // sigma_max (113 entries at the defaults), with a Lambda_x of an arm's size.
+    let limits = progauto_core::path::AccelLimits::from_params(&p);
+    let lambda = nalgebra::Matrix6::from_fn(|i, j| {
+        if i == j {
+            if i < 3 {
+                4.0
+            } else {
+                0.3
+            }
+        } else {
+            0.05
+        }
+    });
+    g.bench_function("wrench_cap", |b| {
+        b.iter(|| table.wrench_cap(black_box(st.x), black_box(&lambda), 1e9, 1e9, &limits))
+    });
     g.finish();
 }
 

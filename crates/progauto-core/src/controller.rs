@@ -901,6 +901,33 @@ impl Controller {
             }
         };
 
+        if !stopped && self.clock_unstarted {
+            // The segment's first cycle. The caps look ahead so that the clock can slow
+            // down in time, but a segment starts at sigma = 1 with the demonstration's
+            // initial acceleration (large where the person's cue came mid-motion: 21 N
+            // and 2.5 N m in one step, modification seed 2): start the clock, and this
+            // cycle's reference, within the caps instead.
+            self.clock_unstarted = false;
+            if let Some(t) = self.paths.get(self.segment) {
+                let mut cap = t.sigma_cap(self.dmp_state.x);
+                if p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0 {
+                    let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
+                    self.wrench_cap = t.wrench_cap(
+                        self.dmp_state.x,
+                        &m.lambda,
+                        lim(p.ref_wrench_force),
+                        lim(p.ref_wrench_torque),
+                        &AccelLimits::from_params(p),
+                    );
+                    self.wrench_cap_age = 0;
+                    cap = cap.min(self.wrench_cap);
+                }
+                if cap < self.clock.sigma() {
+                    self.clock.tau = self.clock.tau_s / cap.max(p.delta);
+                }
+            }
+        }
+
         // Reference at the current state (s = 1/tau of this cycle).
         let s = self.clock.rate();
         let (reference, brackets) = if stopped {
@@ -1007,8 +1034,6 @@ impl Controller {
                 p.max_phase_accel
             };
             let (mut cap, mut wrench_cap) = (f64::INFINITY, self.wrench_cap);
-            // The segment's first cycle with a running clock.
-            let first = std::mem::replace(&mut self.clock_unstarted, false);
             if let Some(t) = self.paths.get(self.segment) {
                 cap = t.sigma_cap(self.dmp_state.x);
                 if (p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0)
@@ -1029,13 +1054,6 @@ impl Controller {
             }
             if p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0 {
                 cap = cap.min(wrench_cap);
-            }
-            if first && cap < self.clock.sigma() {
-                // The caps look ahead for the clock to slow down in time, but a segment
-                // starts at sigma = 1 with the demonstration's initial acceleration (large
-                // where the person's cue came mid-motion): start the clock within the
-                // cap instead of slowing it down from above it.
-                self.clock.tau = self.clock.tau_s / cap.max(p.delta);
             }
             self.clock.update_capped(xi, dt, p, bound, cap);
             let s_dot = self.clock.rate_dot();

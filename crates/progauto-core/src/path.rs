@@ -203,11 +203,15 @@ impl PathTable {
                 let (l, g) = (r.a.fixed_rows::<3>(0).norm(), r.a.fixed_rows::<3>(3).norm());
                 if l > a_lin {
                     a_lin = l;
-                    a_vec.fixed_rows_mut::<3>(0).copy_from(&r.a.fixed_rows::<3>(0));
+                    a_vec
+                        .fixed_rows_mut::<3>(0)
+                        .copy_from(&r.a.fixed_rows::<3>(0));
                 }
                 if g > a_ang {
                     a_ang = g;
-                    a_vec.fixed_rows_mut::<3>(3).copy_from(&r.a.fixed_rows::<3>(3));
+                    a_vec
+                        .fixed_rows_mut::<3>(3)
+                        .copy_from(&r.a.fixed_rows::<3>(3));
                 }
             }
             // The allowance of the entry just left (the steps from it to this one).
@@ -615,7 +619,8 @@ mod tests {
         let (dmp, table) = fitted();
         let p = Params::default();
         let lambda = coupled_lambda();
-        let (free_f, free_t, _) = drive_wrench(&dmp, &table, &lambda, (f64::INFINITY, f64::INFINITY), &p);
+        let (free_f, free_t, _) =
+            drive_wrench(&dmp, &table, &lambda, (f64::INFINITY, f64::INFINITY), &p);
         assert!(free_f > 0.0 && free_t > 0.0);
         let budget = (0.6 * free_f, 0.6 * free_t);
         let (f, t, slowest) = drive_wrench(&dmp, &table, &lambda, budget, &p);
@@ -630,17 +635,28 @@ mod tests {
         let x = (-dmp.alpha_x * 0.3).exp();
         let limits = AccelLimits::from_params(&p);
         let c1 = table.wrench_cap(x, &lambda, budget.0 * 1e-6, budget.1 * 1e-6, &limits);
-        let c4 = table.wrench_cap(x, &(lambda * 4.0), budget.0 * 1e-6, budget.1 * 1e-6, &limits);
+        let c4 = table.wrench_cap(
+            x,
+            &(lambda * 4.0),
+            budget.0 * 1e-6,
+            budget.1 * 1e-6,
+            &limits,
+        );
         assert!((c4 - 0.5 * c1).abs() <= 1e-12 * c1, "{c1} {c4}");
         // A budget above the peaks at sigma_max leaves sigma_max.
         let loose = (10.0 * free_f, 10.0 * free_t);
         for k in 0..50 {
             let x = (-dmp.alpha_x * k as f64 / 50.0).exp();
-            assert_eq!(table.wrench_cap(x, &lambda, loose.0, loose.1, &limits), p.max_speedup);
+            assert_eq!(
+                table.wrench_cap(x, &lambda, loose.0, loose.1, &limits),
+                p.max_speedup
+            );
         }
         // No table: no cap.
         let empty = PathTable::default();
-        assert!(empty.wrench_cap(0.5, &lambda, 1.0, 1.0, &limits).is_infinite());
+        assert!(empty
+            .wrench_cap(0.5, &lambda, 1.0, 1.0, &limits)
+            .is_infinite());
     }
 
     #[test]
@@ -665,7 +681,10 @@ mod tests {
             let x = (-dmp.alpha_x * u * PATH_TABLE_STEP_S / dmp.tau_s).exp();
             let run_time = table.wrench_cap(x, &eye, limits.lin, limits.ang, &limits);
             let install = table.sigma_cap(x);
-            assert!((run_time - install).abs() <= 1e-6, "entry {i}: {run_time} vs {install}");
+            assert!(
+                (run_time - install).abs() <= 1e-6,
+                "entry {i}: {run_time} vs {install}"
+            );
             bound += usize::from(install < p.max_speedup);
         }
         // The limits bind on part of the path.
