@@ -349,9 +349,10 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
 
 def test_modification_keeps_the_feedforward_bounds(modification_runs: list[dict]) -> None:
     """Peak feedforward within 20 N and 2 N m around a modification, seeds 2 and 3,
-    150 s (seeds 0-4: 7.7-12.5 N and 1.53-1.89 N m). Measured, and this fails without the
+    150 s (seeds 0-4: 7.7-12.3 N and 1.53-1.89 N m). Measured, and this fails without the
     wrench budget on the reference (`ref_wrench_force = ref_wrench_torque = 0`): seed 2
-    reaches 2.28 N m at 141 s; before the segment's clock started within the caps (this
+    reaches 2.28 N m (`python benches/param_study.py modification '{"ref_wrench_force": 0,
+    "ref_wrench_torque": 0}' --seeds 5`); before the segment's clock started within the caps (this
     session), seed 2's 2.49 N m came from the demonstration's initial acceleration at a
     segment start, outside every look-ahead cap."""
     for m in modification_runs:

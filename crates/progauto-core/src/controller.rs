@@ -767,10 +767,7 @@ impl Controller {
     /// when none is in use).
     fn set_path(&mut self, segment: usize, dmp: &CartesianDmp) {
         let p = &self.params;
-        let capped = p.ref_accel_lin > 0.0
-            || p.ref_accel_ang > 0.0
-            || p.ref_wrench_force > 0.0
-            || p.ref_wrench_torque > 0.0;
+        let capped = p.ref_accel_lin > 0.0 || p.ref_accel_ang > 0.0 || p.has_wrench_budget();
         if (p.sync_form == SyncForm::Projection || capped) && segment < self.paths.len() {
             let limits = AccelLimits::from_params(p);
             self.paths[segment].refill(dmp, &limits);
@@ -910,15 +907,8 @@ impl Controller {
             self.clock_unstarted = false;
             if let Some(t) = self.paths.get(self.segment) {
                 let mut cap = t.sigma_cap(self.dmp_state.x);
-                if p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0 {
-                    let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
-                    self.wrench_cap = t.wrench_cap(
-                        self.dmp_state.x,
-                        &m.lambda,
-                        lim(p.ref_wrench_force),
-                        lim(p.ref_wrench_torque),
-                        &AccelLimits::from_params(p),
-                    );
+                if p.has_wrench_budget() {
+                    self.wrench_cap = t.wrench_budget_cap(self.dmp_state.x, &m.lambda, p);
                     self.wrench_cap_age = 0;
                     cap = cap.min(self.wrench_cap);
                 }
@@ -1036,23 +1026,14 @@ impl Controller {
             let (mut cap, mut wrench_cap) = (f64::INFINITY, self.wrench_cap);
             if let Some(t) = self.paths.get(self.segment) {
                 cap = t.sigma_cap(self.dmp_state.x);
-                if (p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0)
-                    && self.wrench_cap_age >= p.damping_update_period
-                {
-                    let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
-                    wrench_cap = t.wrench_cap(
-                        self.dmp_state.x,
-                        &m.lambda,
-                        lim(p.ref_wrench_force),
-                        lim(p.ref_wrench_torque),
-                        &AccelLimits::from_params(p),
-                    );
+                if p.has_wrench_budget() && self.wrench_cap_age >= p.damping_update_period {
+                    wrench_cap = t.wrench_budget_cap(self.dmp_state.x, &m.lambda, p);
                     self.wrench_cap = wrench_cap;
                     self.wrench_cap_age = 0;
                 }
                 self.wrench_cap_age = self.wrench_cap_age.saturating_add(1);
             }
-            if p.ref_wrench_force > 0.0 || p.ref_wrench_torque > 0.0 {
+            if p.has_wrench_budget() {
                 cap = cap.min(wrench_cap);
             }
             self.clock.update_capped(xi, dt, p, bound, cap);

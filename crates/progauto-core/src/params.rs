@@ -348,6 +348,15 @@ impl Default for Params {
     }
 }
 
+impl Params {
+    /// Whether the wrench budget on the reference is in use (`ref_wrench_force` or
+    /// `ref_wrench_torque` above 0).
+    #[must_use]
+    pub fn has_wrench_budget(&self) -> bool {
+        self.ref_wrench_force > 0.0 || self.ref_wrench_torque > 0.0
+    }
+}
+
 /// Largest accepted `max_speedup` (the fastest a DMP ever runs, as a multiple of `1/tau_s`).
 pub const MAX_SPEEDUP: f64 = 100.0;
 

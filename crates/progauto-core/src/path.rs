@@ -313,6 +313,25 @@ impl PathTable {
         }
     }
 
+    /// [`Self::wrench_cap`] with the budget and limits of `p` (`ref_wrench_force`,
+    /// `ref_wrench_torque`, 0 meaning none; `max_speedup`, `max_phase_accel`).
+    #[must_use]
+    pub fn wrench_budget_cap(
+        &self,
+        x: f64,
+        lambda: &Matrix6<f64>,
+        p: &crate::params::Params,
+    ) -> f64 {
+        let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
+        self.wrench_cap(
+            x,
+            lambda,
+            lim(p.ref_wrench_force),
+            lim(p.ref_wrench_torque),
+            &AccelLimits::from_params(p),
+        )
+    }
+
     /// The largest relative phase rate at phase `x` (linear interpolation of the cap,
     /// clamped to the table; infinite for an empty table): the clock's target is kept
     /// at or below it, so the reference's own acceleration `sigma^2 a_nom` stays within
