@@ -118,9 +118,12 @@ def test_the_unmodelled_wrench_can_be_skipped() -> None:
 
 def test_the_unmodelled_wrench_is_the_grippers(short_run: tuple[dict, Path]) -> None:
     """On the LWR4+ the model locks the gripper's fingers; in MuJoCo they are a position
-    servo that the arm's motion and the gripper's toggles shake. Their reaction on the
-    wrist is what the model leaves unexplained: large just after the gripper toggles
-    (seed 3: 0.98 N after the release at the first cue), small while the fingers rest."""
+    servo that the gripper's toggles (and, less, the arm's motion) move. Their reaction on
+    the wrist is what the model leaves unexplained: largest just after a toggle, small
+    while the fingers rest. Measured, seed 3, 14 s, with the 5000 N/m finger servo:
+    0.048 N at most, 3 ms after the toggle at 13.07 s; away from the toggles median
+    1.1e-5 N, at most 7.7e-4 N. (With the earlier 200 N/m servo 0.98 N after the first
+    toggle, which is why the servo was stiffened: README, What changed.)"""
     m, out = short_run
     log = np.load(out / "log.npz")
     um = np.linalg.norm(log["unmodelled_wrench"][:, :3], axis=1)
@@ -128,7 +131,7 @@ def test_the_unmodelled_wrench_is_the_grippers(short_run: tuple[dict, Path]) -> 
     toggles = np.flatnonzero(np.diff(grip) != 0)
     assert toggles.size >= 1
     near = max(um[j : j + 300].max() for j in toggles)
-    assert near > 0.1, near
+    assert near > 0.01, near
     assert um.max() == near  # the largest comes right after a toggle
     # Away from every toggle, the fingers settled: far smaller than at the toggle.
     away = np.ones(len(um), dtype=bool)
