@@ -344,8 +344,9 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
     five seeds 0-4 at 150 s (1.6-3.5 mm; `python benches/param_study.py modification '{}'
     --seeds 5`), asserted on two. What limits it is the DMP's resolution: the modified
     segment lasts about 6.6 s and its detour starts within 0.2 s; with the earlier 30
-    kernels (`'{"n_kernels": 30}'`, same command) the re-fit smoothed the push's onset and
-    two of five were over (4.2-5.5 mm), which is why the default is 40 (dmp.rs)."""
+    kernels (`'{"n_kernels": 30}'`, same command, this session's finger servo) the re-fit
+    smoothed the push's onset and two of five were over (4.2-5.5 mm; 4.1-5.4 mm before
+    this session), which is why the default is 40 (dmp.rs)."""
     for m in modification_runs:
         assert m["relearned_path_max_deviation_m"] <= 0.005
 
@@ -356,7 +357,7 @@ def test_modification_keeps_the_feedforward_bounds(modification_runs: list[dict]
     wrench budget on the reference (`ref_wrench_force = ref_wrench_torque = 0`): seed 2
     reaches 2.28 N m (`python benches/param_study.py modification '{"ref_wrench_force": 0,
     "ref_wrench_torque": 0}' --seeds 5`); before the segment's clock started within the caps (this
-    session), seed 2's 2.49 N m came from the demonstration's initial acceleration at a
+    session, in an intermediate build), seed 2's 21 N and 2.49 N m came from the demonstration's initial acceleration at a
     segment start, outside every look-ahead cap."""
     for m in modification_runs:
         assert m["peak_feedforward_N"] < 20.0

@@ -186,9 +186,11 @@ pub struct Params {
     /// along the path ahead, with the `Lambda_x` of now
     /// ([`crate::path::PathTable::wrench_cap`], recomputed every
     /// `damping_update_period` cycles). `ref_accel_lin` bounds the acceleration; this
-    /// bounds what it costs on the arm, which grows with `Lambda_x` (Fig. 8's seed 7:
-    /// 2.26 N m at the acceleration caps). The deceleration of the clock and `C_x v` are
-    /// outside the budget, so it sits below the 20 N / 2 N m.
+    /// bounds what it costs on the arm, which grows with `Lambda_x` (without it 2.28 N m
+    /// after a modification, seed 2, 150 s; 1.87 N m with it). The clock's own
+    /// acceleration `sigma-dot v_nom`, the cap's recomputation every 10 cycles and
+    /// `C_x v` are outside the budget, so it sits below the 20 N / 2 N m
+    /// (75 %; over 250 s seed 2 still reaches 2.003 N m: README, Known limits).
     pub ref_wrench_force: f64,
     /// The torque part of [`Params::ref_wrench_force`], N m (0: none).
     pub ref_wrench_torque: f64,

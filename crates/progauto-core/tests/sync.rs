@@ -284,7 +284,7 @@ fn rest_then_turn(params: Params) -> f64 {
 
 #[test]
 fn after_a_rest_the_projected_lead_follows_a_pure_rotation() {
-    // Along v_d (the default form) the DMP, paused at the end of the reach where v_d
+    // Along v_d (the time-offset form) the DMP, paused at the end of the reach where v_d
     // points along the reach, sees none of the turn: it stays behind by most of 1 rad.
     // Projected onto the learned path the turn is a lead and the DMP follows it.
     let time_offset = rest_then_turn(Params {
@@ -292,10 +292,9 @@ fn after_a_rest_the_projected_lead_follows_a_pure_rotation() {
         ..Params::default()
     });
     let projection = rest_then_turn(Params::default());
-    // Measured: 0.75 rad of the 1 rad turn along v_d, 0.03 rad projected (the lead is
-    // seen once the turn outweighs the 5 mm offset, about 0.1 rad, and the DMP catches
-    // up). Along v_d the lag depends on what is left of v_d at the learned rest: 0.91
-    // rad with 30 kernels, 0.75 rad with the default 40 (the bound was 0.8, set at 30).
+    // Measured: 0.75 rad of the 1 rad turn along v_d, 0.03 rad projected. Along v_d the
+    // lag depends on what is left of v_d at the learned rest: 0.91 rad with 30 kernels,
+    // 0.75 rad with the default 40 (the bound was 0.8, set at 30 when it was 0.90).
     assert!(time_offset > 0.6, "time offset form: {time_offset} rad");
     assert!(
         projection < 0.5 * time_offset,

@@ -41,8 +41,9 @@
     Finger servo kp 5000 N/m, kv 70 N s/m (critically damped for 0.25 kg, 22 Hz): the
     BH8's fingers are driven through worm gears and do not yield to the arm's motion; with
     the earlier kp 200 / kv 10 (4.5 Hz) they swung under the arm's accelerations, a wrench
-    the controller's locked-finger model does not contain (2.2 N on Fig. 8 seed 0, about a
-    third of its energy residual; README, Known limits).
+    the controller's locked-finger model does not contain (2.2 N on Fig. 8 seed 0; the
+    stiffer servo took its energy residual from 0.028 to 0.020 J, benches/energy_analysis.py;
+    README, Known limits).
     Tool point: site "ee", 0.12 m beyond the flange, between the fingertips, z axis along the
     approach direction.
 
