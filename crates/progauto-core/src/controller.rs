@@ -902,8 +902,9 @@ impl Controller {
             // The segment's first cycle. The caps look ahead so that the clock can slow
             // down in time, but a segment starts at sigma = 1 with the demonstration's
             // initial acceleration (large where the person's cue came mid-motion: 21 N
-            // and 2.5 N m in one step, modification seed 2): start the clock, and this
-            // cycle's reference, within the caps instead.
+            // and 2.5 N m in one step, modification seed 2, in a build that clamped the
+            // clock after this cycle's reference): start the clock, and this cycle's
+            // reference, within the caps instead.
             self.clock_unstarted = false;
             if let Some(t) = self.paths.get(self.segment) {
                 let mut cap = t.sigma_cap(self.dmp_state.x);

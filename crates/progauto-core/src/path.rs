@@ -95,13 +95,31 @@ impl AccelLimits {
     /// `max_speedup`, `max_phase_accel`).
     #[must_use]
     pub fn from_params(p: &crate::params::Params) -> Self {
-        let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
         Self {
-            lin: lim(p.ref_accel_lin),
-            ang: lim(p.ref_accel_ang),
+            lin: limit_or_none(p.ref_accel_lin),
+            ang: limit_or_none(p.ref_accel_ang),
             sigma_max: p.max_speedup,
             sigma_dot: p.max_phase_accel,
         }
+    }
+}
+
+/// A limit parameter: 0 (or less) means none.
+fn limit_or_none(v: f64) -> f64 {
+    if v > 0.0 {
+        v
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The largest phase rate at which `sigma^2 a` stays within `limit`: `sqrt(limit / a)`,
+/// infinite where `a` is 0.
+fn allowed_rate(limit: f64, a: f64) -> f64 {
+    if a > 0.0 {
+        (limit / a).sqrt()
+    } else {
+        f64::INFINITY
     }
 }
 
@@ -176,17 +194,10 @@ impl PathTable {
         );
         let s = 1.0 / tau_s;
         let allow = |a_lin: f64, a_ang: f64| {
-            let b_lin = if a_lin > 0.0 {
-                (limits.lin / a_lin).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            let b_ang = if a_ang > 0.0 {
-                (limits.ang / a_ang).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            let b = limits.sigma_max.min(b_lin).min(b_ang);
+            let b = limits
+                .sigma_max
+                .min(allowed_rate(limits.lin, a_lin))
+                .min(allowed_rate(limits.ang, a_ang));
             if b.is_nan() {
                 limits.sigma_max
             } else {
@@ -263,8 +274,8 @@ impl PathTable {
     /// (the configuration along a path is not the demonstration's when the robot is off
     /// it); `Lambda_x` of now stands in for the `Lambda_x` ahead. The scan stops where the
     /// slack alone reaches the best cap (at most `sigma_max / slack` entries: 113 at the
-    /// defaults). The deceleration `sigma-dot v_nom` and the Coriolis term `C_x v` are not
-    /// in the budget: leave them a margin. `infinity` for an empty table or no budget.
+    /// defaults). The clock's own acceleration term `sigma-dot v_nom` and the Coriolis term
+    /// `C_x v` are not in the budget: leave them a margin. `infinity` for an empty table or no budget.
     #[must_use]
     pub fn wrench_cap(
         &self,
@@ -288,19 +299,8 @@ impl PathTable {
                 break;
             }
             let w = lambda * self.accel[j];
-            let f = w.fixed_rows::<3>(0).norm();
-            let t = w.fixed_rows::<3>(3).norm();
-            let b_f = if f > 0.0 {
-                (force / f).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            let b_t = if t > 0.0 {
-                (torque / t).sqrt()
-            } else {
-                f64::INFINITY
-            };
-            let allow = b_f.min(b_t);
+            let allow = allowed_rate(force, w.fixed_rows::<3>(0).norm())
+                .min(allowed_rate(torque, w.fixed_rows::<3>(3).norm()));
             if allow + d < best {
                 best = allow + d;
             }
@@ -322,12 +322,11 @@ impl PathTable {
         lambda: &Matrix6<f64>,
         p: &crate::params::Params,
     ) -> f64 {
-        let lim = |v: f64| if v > 0.0 { v } else { f64::INFINITY };
         self.wrench_cap(
             x,
             lambda,
-            lim(p.ref_wrench_force),
-            lim(p.ref_wrench_torque),
+            limit_or_none(p.ref_wrench_force),
+            limit_or_none(p.ref_wrench_torque),
             &AccelLimits::from_params(p),
         )
     }
@@ -523,24 +522,39 @@ mod tests {
     /// acceleration, without the phase-acceleration term), translation and rotation, and
     /// the smallest sigma once it has first reached sigma_max.
     fn drive(dmp: &CartesianDmp, table: Option<&PathTable>, p: &Params) -> (f64, f64, f64) {
+        let cap = |x: f64| table.map_or(f64::INFINITY, |t| t.sigma_cap(x));
+        drive_with(dmp, p, table.is_some(), cap, &Matrix6::identity())
+    }
+
+    /// Drives the fitted DMP with a clock that always wants `sigma_max`, capped by `cap`
+    /// (of the phase); returns the largest force and torque parts of `weight a` (`a` the
+    /// reference's own acceleration) and the smallest sigma once it has first reached
+    /// sigma_max. With `stop`, it ends at `tau_s` of nominal time.
+    fn drive_with(
+        dmp: &CartesianDmp,
+        p: &Params,
+        stop: bool,
+        cap: impl Fn(f64) -> f64,
+        weight: &Matrix6<f64>,
+    ) -> (f64, f64, f64) {
         let mut st = dmp.start_state(Vector3::from(dmp.start_p), Quat::from(dmp.start_q));
         let mut clock = crate::sync::PhaseClock::new(dmp.tau_s);
         let (mut a_lin, mut a_ang) = (0.0_f64, 0.0_f64);
         let mut slowest = f64::INFINITY;
         let mut reached = false;
         for _ in 0..20_000 {
-            let cap = table.map_or(f64::INFINITY, |t| t.sigma_cap(st.x));
-            clock.update_capped(1e6, 1e-3, p, p.max_phase_accel, cap);
+            clock.update_capped(1e6, 1e-3, p, p.max_phase_accel, cap(st.x));
             let s = clock.rate();
             let (r, _) = dmp.reference(&st, s, 0.0);
-            a_lin = a_lin.max(r.a.fixed_rows::<3>(0).norm());
-            a_ang = a_ang.max(r.a.fixed_rows::<3>(3).norm());
+            let w = weight * r.a;
+            a_lin = a_lin.max(w.fixed_rows::<3>(0).norm());
+            a_ang = a_ang.max(w.fixed_rows::<3>(3).norm());
             reached |= clock.sigma() >= p.max_speedup - 1e-9;
             if reached {
                 slowest = slowest.min(clock.sigma());
             }
             let _ = dmp.step(&mut st, 1e-3, s, 0.0);
-            if table.is_some_and(|t| t.nominal_time(st.x) > t.tau_s) {
+            if stop && -dmp.tau_s * st.x.ln() / dmp.alpha_x > dmp.tau_s {
                 break;
             }
         }
@@ -588,9 +602,8 @@ mod tests {
         assert!(PathTable::from_dmp(&dmp).sigma_cap(0.5).is_infinite());
     }
 
-    /// As [`drive`], capped by the wrench budget of `table` for `lambda` (recomputed every
-    /// step); returns the largest force and torque parts of `Lambda sigma^2 a_nom` and the
-    /// smallest sigma once it has first reached sigma_max.
+    /// [`drive_with`] capped by the wrench budget of `table` for `lambda` (recomputed every
+    /// step); the force and torque parts of `Lambda sigma^2 a_nom`.
     fn drive_wrench(
         dmp: &CartesianDmp,
         table: &PathTable,
@@ -599,29 +612,8 @@ mod tests {
         p: &Params,
     ) -> (f64, f64, f64) {
         let limits = AccelLimits::from_params(p);
-        let mut st = dmp.start_state(Vector3::from(dmp.start_p), Quat::from(dmp.start_q));
-        let mut clock = crate::sync::PhaseClock::new(dmp.tau_s);
-        let (mut f, mut t) = (0.0_f64, 0.0_f64);
-        let mut slowest = f64::INFINITY;
-        let mut reached = false;
-        for _ in 0..20_000 {
-            let cap = table.wrench_cap(st.x, lambda, budget.0, budget.1, &limits);
-            clock.update_capped(1e6, 1e-3, p, p.max_phase_accel, cap);
-            let s = clock.rate();
-            let (r, _) = dmp.reference(&st, s, 0.0);
-            let w = lambda * r.a;
-            f = f.max(w.fixed_rows::<3>(0).norm());
-            t = t.max(w.fixed_rows::<3>(3).norm());
-            reached |= clock.sigma() >= p.max_speedup - 1e-9;
-            if reached {
-                slowest = slowest.min(clock.sigma());
-            }
-            let _ = dmp.step(&mut st, 1e-3, s, 0.0);
-            if table.nominal_time(st.x) > table.tau_s {
-                break;
-            }
-        }
-        (f, t, slowest)
+        let cap = |x: f64| table.wrench_cap(x, lambda, budget.0, budget.1, &limits);
+        drive_with(dmp, p, true, cap, lambda)
     }
 
     /// A task-space inertia with the coupling of a real arm's: SPD, off-diagonal blocks.
