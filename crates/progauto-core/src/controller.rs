@@ -1019,8 +1019,19 @@ impl Controller {
             // The nominal twist [z; w_s] / tau_s sets the bound on the phase acceleration,
             // relaxed only inside the segment (interior rests), not at its start or end.
             let u = -self.dmp_state.x.max(1e-300).ln() / p.alpha_x;
+            // There the wrench budget bounds it too, down to max_phase_accel at most
+            // (sync::wrench_phase_accel_bound).
             let bound = if (sync::RELAXED_SPAN.0..=sync::RELAXED_SPAN.1).contains(&u) {
-                sync::phase_accel_bound(&(zw / self.clock.tau_s), p)
+                let v_nom = zw / self.clock.tau_s;
+                let relaxed = sync::phase_accel_bound(&v_nom, p);
+                if relaxed > p.max_phase_accel && p.has_wrench_budget() {
+                    let a_now = brackets * (s * s);
+                    relaxed
+                        .min(sync::wrench_phase_accel_bound(&m.lambda, &v_nom, &a_now, p))
+                        .max(p.max_phase_accel)
+                } else {
+                    relaxed
+                }
             } else {
                 p.max_phase_accel
             };

@@ -187,10 +187,13 @@ pub struct Params {
     /// ([`crate::path::PathTable::wrench_cap`], recomputed every
     /// `damping_update_period` cycles). `ref_accel_lin` bounds the acceleration; this
     /// bounds what it costs on the arm, which grows with `Lambda_x` (without it 2.28 N m
-    /// after a modification, seed 2, 150 s; 1.87 N m with it). The clock's own
-    /// acceleration `sigma-dot v_nom`, the cap's recomputation every 10 cycles and
-    /// `C_x v` are outside the budget, so it sits below the 20 N / 2 N m
-    /// (75 %; over 250 s seed 2 still reaches 2.003 N m: README, Known limits).
+    /// after a modification, seed 2, 150 s; 1.87 N m with it). Where the
+    /// phase-acceleration bound is relaxed above `max_phase_accel`, the clock's own
+    /// acceleration `Lambda_x sigma-dot v_nom` gets what is left of the budget
+    /// ([`crate::sync::wrench_phase_accel_bound`]; before it, seed 2 reached 2.003 N m
+    /// over 250 s, 1.89 N m with it). Outside the budget remain `sigma-dot` up to
+    /// `max_phase_accel`, the cap's recomputation every 10 cycles and `C_x v`, so it
+    /// sits below the 20 N / 2 N m (75 %).
     pub ref_wrench_force: f64,
     /// The torque part of [`Params::ref_wrench_force`], N m (0: none).
     pub ref_wrench_torque: f64,

@@ -274,8 +274,10 @@ impl PathTable {
     /// (the configuration along a path is not the demonstration's when the robot is off
     /// it); `Lambda_x` of now stands in for the `Lambda_x` ahead. The scan stops where the
     /// slack alone reaches the best cap (at most `sigma_max / slack` entries: 113 at the
-    /// defaults). The clock's own acceleration term `sigma-dot v_nom` and the Coriolis term
-    /// `C_x v` are not in the budget: leave them a margin. `infinity` for an empty table or no budget.
+    /// defaults). The clock's own acceleration term `sigma-dot v_nom` is not in this cap
+    /// (the controller bounds it with what the cap leaves,
+    /// [`crate::sync::wrench_phase_accel_bound`], down to `max_phase_accel`), nor the
+    /// Coriolis term `C_x v`: leave them a margin. `infinity` for an empty table or no budget.
     #[must_use]
     pub fn wrench_cap(
         &self,

@@ -203,6 +203,59 @@ pub fn phase_accel_bound(v_nom: &Vector6<f64>, p: &Params) -> f64 {
     )
 }
 
+/// The wrench budget's bound on `|d sigma / dt|` (`ref_wrench_force`, `ref_wrench_torque`;
+/// infinite without a budget): the largest phase acceleration whose feedforward
+/// `Lambda_x v_nom sigma-dot` fits in what the reference's own acceleration at the
+/// present rate, `a_now = sigma^2 a_nom`, leaves of the budget, part by part:
+///
+/// ```text
+/// bound = min( (force  - |[Lambda_x a_now]_lin|)+ / |[Lambda_x v_nom]_lin|,
+///              (torque - |[Lambda_x a_now]_ang|)+ / |[Lambda_x v_nom]_ang| )
+/// ```
+///
+/// So the budget covers the whole acceleration of the reference, `Lambda_x (sigma^2 a_nom
+/// + sigma-dot v_nom)`: the speed cap ([`crate::path::PathTable::wrench_cap`]) its first
+/// term, this bound the second. The controller applies it where [`phase_accel_bound`]
+/// relaxes the bound above `max_phase_accel` and never below `max_phase_accel` (the
+/// deceleration the speed cap's look-ahead counts on). Measured: modification seed 2
+/// over 250 s, where a relaxed speed-up of 1.9/s added 0.42 N m at once (2.003 N m
+/// with 1.5 N m of budget, commit 237a666).
+#[must_use]
+pub fn wrench_phase_accel_bound(
+    lambda: &nalgebra::Matrix6<f64>,
+    v_nom: &Vector6<f64>,
+    a_now: &Vector6<f64>,
+    p: &Params,
+) -> f64 {
+    if !p.has_wrench_budget() {
+        return f64::INFINITY;
+    }
+    let w_v = lambda * v_nom;
+    let w_a = lambda * a_now;
+    let part = |limit: f64, a: f64, v: f64| {
+        if limit <= 0.0 || v <= 0.0 {
+            f64::INFINITY
+        } else {
+            (limit - a).max(0.0) / v
+        }
+    };
+    let b = part(
+        p.ref_wrench_force,
+        w_a.fixed_rows::<3>(0).norm(),
+        w_v.fixed_rows::<3>(0).norm(),
+    )
+    .min(part(
+        p.ref_wrench_torque,
+        w_a.fixed_rows::<3>(3).norm(),
+        w_v.fixed_rows::<3>(3).norm(),
+    ));
+    if b.is_nan() {
+        0.0
+    } else {
+        b
+    }
+}
+
 /// The continuous deadband: shrinks `v` toward zero by `band` (zero inside the band).
 #[inline]
 #[must_use]
@@ -643,6 +696,62 @@ mod tests {
             xi_time_offset(&zero, &zero, &v_d, &push, &p, &m, 10.0, 0.0),
             1.0
         );
+    }
+
+    #[test]
+    fn wrench_phase_accel_bound_keeps_the_whole_reference_acceleration_in_the_budget() {
+        // The default budget, 15 N and 1.5 N m, and an arm-like coupled inertia
+        // (kg, kg m, kg m^2).
+        let p = Params::default();
+        let mut lambda = nalgebra::Matrix6::<f64>::zeros();
+        lambda
+            .fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&nalgebra::Matrix3::new(
+                4.0, 0.5, 0.2, 0.5, 3.0, 0.1, 0.2, 0.1, 2.5,
+            ));
+        lambda
+            .fixed_view_mut::<3, 3>(3, 3)
+            .copy_from(&nalgebra::Matrix3::new(
+                0.2, 0.02, 0.0, 0.02, 0.15, 0.01, 0.0, 0.01, 0.1,
+            ));
+        lambda[(0, 4)] = 0.1;
+        lambda[(4, 0)] = 0.1;
+        let v_nom = Vector6::new(0.05, 0.0, 0.02, 0.2, 1.5, 0.1);
+        let a_now = Vector6::new(1.0, 0.3, 0.0, 0.5, 6.0, 0.4);
+        let b = wrench_phase_accel_bound(&lambda, &v_nom, &a_now, &p);
+        assert!(b.is_finite() && b > 0.0, "{b}");
+        // At the bound the tighter part is exactly at its budget (the norms add), the
+        // other within its own; the triangle inequality then bounds the sum.
+        let (wa, wv) = (lambda * a_now, lambda * v_nom);
+        let lin = wa.fixed_rows::<3>(0).norm() + b * wv.fixed_rows::<3>(0).norm();
+        let ang = wa.fixed_rows::<3>(3).norm() + b * wv.fixed_rows::<3>(3).norm();
+        assert!(lin <= p.ref_wrench_force + 1e-9 && ang <= p.ref_wrench_torque + 1e-9);
+        assert!(
+            (lin - p.ref_wrench_force).abs() < 1e-9 || (ang - p.ref_wrench_torque).abs() < 1e-9,
+            "{lin} N, {ang} N m"
+        );
+        let total = lambda * (a_now + v_nom * b);
+        assert!(total.fixed_rows::<3>(0).norm() <= p.ref_wrench_force + 1e-9);
+        assert!(total.fixed_rows::<3>(3).norm() <= p.ref_wrench_torque + 1e-9);
+        // Nothing left of the budget: no phase acceleration (the controller keeps
+        // max_phase_accel as a floor).
+        let over = a_now * 10.0;
+        assert_eq!(wrench_phase_accel_bound(&lambda, &v_nom, &over, &p), 0.0);
+        // Without a budget, or for a part with no nominal twist: no bound from it.
+        let mut none = p.clone();
+        none.ref_wrench_force = 0.0;
+        none.ref_wrench_torque = 0.0;
+        assert_eq!(
+            wrench_phase_accel_bound(&lambda, &v_nom, &a_now, &none),
+            f64::INFINITY
+        );
+        assert_eq!(
+            wrench_phase_accel_bound(&lambda, &Vector6::zeros(), &a_now, &p),
+            f64::INFINITY
+        );
+        // NaN in: the bound is 0, never NaN.
+        let nan = Vector6::repeat(f64::NAN);
+        assert_eq!(wrench_phase_accel_bound(&lambda, &nan, &a_now, &p), 0.0);
     }
 
     #[test]
