@@ -38,14 +38,43 @@ def _yaw_deg(q: np.ndarray) -> np.ndarray:
     return np.degrees(np.unwrap(np.arctan2(xy, xx)))
 
 
+def _energy_balance(ax: Any, res: "SimResult", label: str = "", *, alone: bool = True) -> None:
+    """The energy balance over the run: the running sum of the positive residuals
+    ``max(r_k, 0)`` (its end is ``energy_balance_max_J``, DESIGN.md) against the issue's
+    0.01 J. ``alone``: one run on the axis, which then also gets the bound and, on a
+    right axis, the running signed sum of ``r_k`` (the net energy the loop dissipated:
+    negative)."""
+    from .metrics import energy_residuals
+
+    r, keep = energy_residuals(res)
+    if r.size == 0:
+        return
+    t = res.log.time[1 : len(r) + 1]
+    kept = np.where(keep, r, 0.0)
+    name = f"{label}: sum of max(r_k, 0)" if label else "sum of max(r_k, 0)"
+    ax.plot(t, np.cumsum(np.clip(kept, 0.0, None)), lw=1.2, label=name)
+    ax.set_xlabel("t (s)")
+    if alone:
+        ax.axhline(0.01, color="tab:red", lw=0.8, ls=":", label="0.01 J (issue's bound)")
+        ax.set_ylabel("J")
+        net = ax.twinx()
+        net.plot(t, np.cumsum(kept), lw=0.8, color="tab:gray", label="signed sum of r_k (right)")
+        net.set_ylabel("signed sum (J)")
+        net.legend(loc="center right", fontsize=8)
+
+
 def plot_run(res: "SimResult", path: Path | str, *, title: str = "") -> None:
     """Fig. 5/6/7 panels: (a) x and x_d, (b) phase, (c) tau/tau_s, (d) tank, (e) kappa,
-    (f) human force/torque, (g) fixture force/torque, (h) demonstrated and learned paths."""
+    (f) human force/torque, (g) fixture force/torque, (h) demonstrated and learned paths,
+    and below them (i) the discrete energy balance (how far from the continuous-time
+    passivity of the proof the run is)."""
     log = res.log
     t = log.time[: len(log)]
     mode = log["mode"]
     ref = mode >= 2
-    fig, axs = plt.subplots(4, 2, figsize=(12, 11), constrained_layout=True)
+    fig = plt.figure(figsize=(12, 13.5), constrained_layout=True)
+    grid = fig.add_gridspec(5, 2)
+    axs = np.array([[fig.add_subplot(grid[i, j]) for j in range(2)] for i in range(4)])
     ax = axs[0, 0]
     ax.plot(t, res.robot_p[:, 0], label="x (robot)", lw=1.0)
     xd = np.where(ref, log["p_d"][:, 0], np.nan)
@@ -104,6 +133,10 @@ def plot_run(res: "SimResult", path: Path | str, *, title: str = "") -> None:
     ax.set_title("(h) segment A->B: executions and learned path")
     ax.legend(loc="best", fontsize=7, ncol=2)
     ax.set_aspect("equal", adjustable="datalim")
+    ax = fig.add_subplot(grid[4, :])
+    _energy_balance(ax, res)
+    ax.set_title("(i) energy balance (DESIGN.md): positive residuals accumulated over the run")
+    ax.legend(loc="upper left", fontsize=8)
     if title:
         fig.suptitle(title)
     fig.savefig(path, dpi=90)
@@ -112,8 +145,9 @@ def plot_run(res: "SimResult", path: Path | str, *, title: str = "") -> None:
 
 def plot_sync_comparison(results: Mapping[str, "SimResult"], path: Path | str) -> None:
     """Fig. 8: a translational and a rotational coordinate with their references, the
-    errors, kappa and the phase, for each synchronisation variant."""
-    fig, axs = plt.subplots(4, len(results), figsize=(6 * len(results), 10), constrained_layout=True, squeeze=False)
+    errors, kappa and the phase, for each synchronisation variant; below, the energy
+    balance of each."""
+    fig, axs = plt.subplots(5, len(results), figsize=(6 * len(results), 12.5), constrained_layout=True, squeeze=False)
     for j, (name, res) in enumerate(results.items()):
         log = res.log
         t = log.time[: len(log)]
@@ -140,25 +174,32 @@ def plot_sync_comparison(results: Mapping[str, "SimResult"], path: Path | str) -
         ax.plot(t, np.where(ref, log["phase"], np.nan), lw=1.0)
         ax.set_title("phase x")
         ax.set_xlabel("t (s)")
+        ax = axs[4, j]
+        _energy_balance(ax, res)
+        ax.set_title("energy balance: positive residuals accumulated")
+        ax.legend(loc="upper left", fontsize=8)
     fig.savefig(path, dpi=90)
     plt.close(fig)
 
 
 def plot_comparison(results: Mapping[str, "SimResult"], path: Path | str) -> None:
-    """Side by side: kappa, the human force and x over time, with and without fixtures
-    (the paper's Fig. 5 against Fig. 7)."""
-    fig, axs = plt.subplots(3, 1, figsize=(11, 8), constrained_layout=True, sharex=True)
+    """Side by side: kappa, the human force, x and the energy balance over time, with and
+    without fixtures (the paper's Fig. 5 against Fig. 7)."""
+    fig, axs = plt.subplots(4, 1, figsize=(11, 10), constrained_layout=True, sharex=True)
     for name, res in results.items():
         log = res.log
         t = log.time[: len(log)]
         axs[0].plot(t, log["kappa"], lw=1.2, label=name)
         axs[1].plot(t, np.linalg.norm(res.person_wrench[:, :3], axis=1), lw=0.7, label=name)
         axs[2].plot(t, res.robot_p[:, 0], lw=0.9, label=name)
+        _energy_balance(axs[3], res, label=name, alone=False)
+    axs[3].axhline(0.01, color="tab:red", lw=0.8, ls=":", label="0.01 J (issue's bound)")
     axs[0].set_ylabel("kappa")
     axs[0].set_ylim(-0.05, 1.05)
     axs[1].set_ylabel("|F_P| (N)")
     axs[2].set_ylabel("x (m)")
-    axs[2].set_xlabel("t (s)")
+    axs[3].set_ylabel("sum of max(r_k, 0) (J)")
+    axs[3].set_xlabel("t (s)")
     for a in axs:
         a.legend(fontsize=8, loc="upper right")
     axs[0].set_title("pick-and-place with and without virtual fixtures")
