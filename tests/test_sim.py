@@ -320,11 +320,13 @@ def test_without_fixtures_more_demonstrations_and_larger_error() -> None:
 
 @pytest.fixture(scope="module")
 def modification_runs() -> list[dict]:
-    return [scenarios.run_modification(seed=s, duration_s=150.0)[0] for s in (2, 3)]
+    # Seed 2 over 250 s: the run whose torque peak, at 224.5 s, broke 2 N m before the
+    # wrench budget bounded the clock's own acceleration (2.003 N m, commit 237a666).
+    return [scenarios.run_modification(seed=s, duration_s=d)[0] for s, d in ((2, 250.0), (3, 150.0))]
 
 
 def test_modification_is_penetrated_reentered_relearned(modification_runs: list[dict]) -> None:
-    """Fig. 6, seeds 2 and 3: after autonomy a 10 N push (at 77 s on both, in the cycle
+    """Fig. 6, seeds 2 (250 s) and 3 (150 s): after autonomy a 10 N push (at 77 s on both, in the cycle
     from which the person modifies the segment, the paper's t ~ 74 s); kappa below 0.5
     within 0.5 s of the push's start, the fixture penetrated and re-entered before the
     segment's end, the segment re-fitted from the modified execution. Measured over seeds
@@ -352,13 +354,16 @@ def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> No
 
 
 def test_modification_keeps_the_feedforward_bounds(modification_runs: list[dict]) -> None:
-    """Peak feedforward within 20 N and 2 N m around a modification, seeds 2 and 3,
-    150 s (seeds 0-4: 7.7-12.3 N and 1.53-1.89 N m). Measured, and this fails without the
-    wrench budget on the reference (`ref_wrench_force = ref_wrench_torque = 0`): seed 2
-    reaches 2.28 N m (`python benches/param_study.py modification '{"ref_wrench_force": 0,
-    "ref_wrench_torque": 0}' --seeds 5`); before the segment's clock started within the caps (this
-    session, in an intermediate build), seed 2's 21 N and 2.49 N m came from the demonstration's initial acceleration at a
-    segment start, outside every look-ahead cap."""
+    """Peak feedforward within 20 N and 2 N m around a modification, seed 2 over 250 s and
+    seed 3 over 150 s (seeds 0-4 over 250 s: 8.1-10.7 N and 1.59-1.89 N m). Measured, and
+    this fails without the wrench budget on the reference (`ref_wrench_force =
+    ref_wrench_torque = 0`): seed 2 reaches 2.28 N m within 150 s (`python
+    benches/param_study.py modification '{"ref_wrench_force": 0, "ref_wrench_torque": 0}'
+    --seeds 5`); before the budget bounded the clock's own acceleration where the
+    phase-acceleration bound is relaxed (`sync::wrench_phase_accel_bound`), seed 2 reached
+    2.003 N m at 224.5 s; before the segment's clock started within the caps (an
+    intermediate build of 2026-12-21), seed 2's 21 N and 2.49 N m came from the
+    demonstration's initial acceleration at a segment start, outside every look-ahead cap."""
     for m in modification_runs:
         assert m["peak_feedforward_N"] < 20.0
         assert m["peak_feedforward_Nm"] < 2.0
@@ -368,9 +373,9 @@ def test_modification_keeps_the_feedforward_bounds(modification_runs: list[dict]
                    "the reference at kappa = 0 and the energy residual, as DESIGN.md defines it, passes 0.01 J")
 def test_modification_keeps_the_energy_bound(modification_runs: list[dict]) -> None:
     """The issue's energy bound holds in every run, also around a modification: not met
-    (measured, seeds 0-4, 150 s: 0.011-0.027 J; 0.014-0.045 J with the earlier finger
-    servo and 30 kernels). On the two seeds here it breaks too (measured: the test
-    xfails)."""
+    (measured, seeds 0-4, 150 s: 0.011-0.028 J, 250 s: 0.012-0.042 J; 0.014-0.045 J over
+    150 s with the earlier finger servo and 30 kernels). On the two runs here it breaks
+    too (measured: the test xfails)."""
     for m in modification_runs:
         assert m["energy_balance_max_J"] <= 0.01
 
