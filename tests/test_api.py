@@ -610,6 +610,7 @@ RECORD_FLOATS = (
     "power",
     "dissipation",
     "storage",
+    "observer_debit",
     "d_min_eig",
 )
 RECORD_BOOLS = (

@@ -34,6 +34,7 @@ def param_sets(draw: st.DrawFn) -> pa.Params:
         "d0_translation": draw(st.floats(0.1, 50.0)),
         "d0_rotation": draw(st.floats(0.01, 5.0)),
         "fixtures_enabled": draw(st.booleans()),
+        "passivity_observer": draw(st.booleans()),
         "sync_law": draw(st.sampled_from(["phase_rate", "printed"])),
         "sync_form": draw(st.sampled_from(["projection", "time_offset", "paper"])),
         "sync_torque_compliance": draw(st.floats(0.0, 2.0)),
@@ -103,6 +104,7 @@ def test_invariants_over_random_sequences(params: pa.Params, seed: int, steps: i
         assert abs(np.linalg.norm(r.q_d) - 1.0) < 1e-12
         assert np.isfinite(r.f_tau).all()
         assert r.d_min_eig > 0.0  # D positive definite (D >= D_0 > 0)
+        assert r.observer_debit >= 0.0 and (params.passivity_observer or r.observer_debit == 0.0)
         if r.mode not in ("Idle", "Free"):
             assert r.tau > 0.0 and np.isfinite(r.tau)
             assert r.tau <= r.tau_s / params.delta * (1 + 1e-9) + 1e-12 or params.sync_law == "printed"

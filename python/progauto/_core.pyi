@@ -86,6 +86,7 @@ class Params:
         x_t0: float = ...,
         delta_t: float = ...,
         delta_v: float = ...,
+        passivity_observer: bool = ...,
         damping_ratio: float = ...,
         d0_translation: float = ...,
         d0_rotation: float = ...,
@@ -148,6 +149,7 @@ class Params:
         x_t0: float = ...,
         delta_t: float = ...,
         delta_v: float = ...,
+        passivity_observer: bool = ...,
         damping_ratio: float = ...,
         d0_translation: float = ...,
         d0_rotation: float = ...,
@@ -262,6 +264,8 @@ class Params:
     def delta_t(self) -> float: ...
     @property
     def delta_v(self) -> float: ...
+    @property
+    def passivity_observer(self) -> bool: ...
     @property
     def damping_ratio(self) -> float: ...
     @property
@@ -385,6 +389,8 @@ class StepRecord:
     def dissipation(self) -> float: ...
     @property
     def storage(self) -> float: ...
+    @property
+    def observer_debit(self) -> float: ...
     @property
     def d_min_eig(self) -> float: ...
     @property

@@ -113,6 +113,7 @@ def _summary(m: dict[str, Any]) -> str:
         "final_position_error_m",
         "energy_balance_max_J",
         "energy_balance_with_unmodelled_J",
+        "observer_debit_J",
         "peak_feedforward_N",
         "peak_feedforward_Nm",
         "real_time_factor",
@@ -201,6 +202,7 @@ def _demo(args: argparse.Namespace) -> int:
         ("robot's final position error (mm)", "final_position_error_m", "{:.2f}"),
         ("energy balance, sum of positive residuals (J)", "energy_balance_max_J", "{:.4f}"),
         ("the same, the gripper's wrench counted (J)", "energy_balance_with_unmodelled_J", "{:.4f}"),
+        ("taken from the tank by the passivity observer (J)", "observer_debit_J", "{:.4f}"),
         ("peak feedforward (N / Nm)", None, None),
         ("simulated / wall time", "real_time_factor", "{:.1f}x"),
     ]

@@ -53,6 +53,10 @@ def _energy_balance(ax: Any, res: "SimResult", label: str = "", *, alone: bool =
     kept = np.where(keep, r, 0.0)
     name = f"{label}: sum of max(r_k, 0)" if label else "sum of max(r_k, 0)"
     ax.plot(t, np.cumsum(np.clip(kept, 0.0, None)), lw=1.2, label=name)
+    debit = res.log["observer_debit"]
+    if alone and debit.any():
+        # What the passivity observer (Params.passivity_observer) paid from the tank.
+        ax.plot(res.log.time[: len(debit)], np.cumsum(debit), lw=1.0, ls="--", label="taken from the tank by the observer")
     ax.set_xlabel("t (s)")
     if alone:
         ax.axhline(0.01, color="tab:red", lw=0.8, ls=":", label="0.01 J (issue's bound)")

@@ -19,6 +19,12 @@
   that model does not explain counted as external too (``SimResult.unmodelled_wrench``;
   on the shipped arm the gripper's fingers, locked in Pinocchio's model and a position
   servo in MuJoCo), ``peak_unmodelled_N``/``_Nm`` its size.
+* ``observer_debit_J``: the energy the passivity observer took from the tank over the run
+  (``Params.passivity_observer``; 0 when it is off). It bills each cycle's positive
+  residual of the same balance, computed with the wrench the wrist sensor measures, to
+  the tank: where the sensor sees every external wrench, ``energy_balance_max_J`` is then
+  0 by construction, and ``energy_balance_with_unmodelled_J`` shows what the sensor
+  does not see.
 """
 
 from __future__ import annotations
@@ -145,6 +151,7 @@ def run_metrics(res: "SimResult") -> dict[str, Any]:
     m["energy_balance_max_J"] = float(np.clip(r[keep], 0.0, None).sum()) if r.size else 0.0
     m["energy_balance_worst_step_J"] = float(r[keep].max()) if keep.any() else 0.0
     m["energy_reset_jumps_J"] = float(np.abs(r[~keep]).sum()) if r.size else 0.0
+    m["observer_debit_J"] = float(log["observer_debit"].sum())
     # The same balance with the wrench the controller's model does not explain (the
     # gripper's fingers on the shipped arm) counted as external, and how large it was.
     # None when the run did not record it (SimConfig(unmodelled_wrench=False)).

@@ -163,8 +163,12 @@ pub struct Output {
     pub power: f64,
     /// Dissipated power `v~^T D v~`, W.
     pub dissipation: f64,
-    /// Storage `V` of (38) at the start of this cycle, J (`k_vf U` only with fixtures on).
+    /// Storage `V` of (38) at the start of this cycle, J (`k_vf U` only with fixtures on),
+    /// after this cycle's [`Output::observer_debit`].
     pub storage: f64,
+    /// Energy the passivity observer took from the tank in this cycle, J
+    /// ([`Params::passivity_observer`]; 0 when off).
+    pub observer_debit: f64,
     /// Smallest eigenvalue of the damping `D` in use.
     pub d_min_eig: f64,
     /// The human wrench after the payload tare, as used by (26).
@@ -213,6 +217,7 @@ impl Output {
             power: 0.0,
             dissipation: 0.0,
             storage: 0.0,
+            observer_debit: 0.0,
             d_min_eig: 0.0,
             f_h: Vector6::zeros(),
             segment_ended: false,
@@ -221,6 +226,44 @@ impl Output {
             fit_pending: false,
             recording_full: false,
             fit_dropped: false,
+        }
+    }
+}
+
+/// The last cycle's terms of the discrete energy balance, for the passivity observer
+/// ([`Params::passivity_observer`]).
+#[derive(Debug, Clone, Copy)]
+struct Observer {
+    /// The terms belong to a cycle that ran under `key` (mode, segment, cycle at its
+    /// start) and nothing since has moved `V` by design (a segment start, a new path, a
+    /// stop, a reset).
+    valid: bool,
+    key: (u8, usize, usize),
+    /// `V` at the start of that cycle, after its own debit, J.
+    storage: f64,
+    /// What that cycle may add to `V`: `(v~^T F_h - (1 - 1/mu_c) v~^T D v~) dt`, J.
+    allowed: f64,
+}
+
+impl Observer {
+    const NONE: Self = Self {
+        valid: false,
+        key: (0, 0, 0),
+        storage: 0.0,
+        allowed: 0.0,
+    };
+
+    /// This cycle's debit: the positive residual `storage - V_prev - allowed`, at most
+    /// the tank level `x_t`; 0 for an invalid record, another key, or a NaN.
+    fn debit(&self, key: (u8, usize, usize), storage: f64, x_t: f64) -> f64 {
+        if !self.valid || self.key != key {
+            return 0.0;
+        }
+        let r = storage - self.storage - self.allowed;
+        if r > 0.0 {
+            r.min(x_t.max(0.0))
+        } else {
+            0.0
         }
     }
 }
@@ -326,6 +369,8 @@ pub struct Controller {
     last_p: Vector3<f64>,
     last_q: Quat,
     has_measurement: bool,
+    /// The passivity observer's record of the last cycle.
+    obs: Observer,
     out: Output,
 }
 
@@ -429,6 +474,7 @@ impl Controller {
             last_p: Vector3::zeros(),
             last_q: quat::identity(),
             has_measurement: false,
+            obs: Observer::NONE,
             out: Output::idle(),
             params,
         })
@@ -573,6 +619,8 @@ impl Controller {
         let q = self.last_q / self.last_q.norm();
         self.recordings[self.active].clear();
         self.segment_untouched = true;
+        // The DMP reset moves x~ and v~: V jumps, by design.
+        self.obs.valid = false;
         // A new path: the wrench cap is recomputed in the segment's first cycle.
         self.wrench_cap_age = u32::MAX;
         self.clock_unstarted = true;
@@ -679,6 +727,8 @@ impl Controller {
                 }
                 self.mode = Mode::Stopped;
                 self.out.mode = self.mode;
+                // The reference is now the held pose.
+                self.obs.valid = false;
                 Ok(())
             }
             _ => Err(self.invalid("stop", "nothing to stop")),
@@ -692,6 +742,7 @@ impl Controller {
         }
         self.mode = self.stopped_from;
         self.out.mode = self.mode;
+        self.obs.valid = false;
         Ok(())
     }
 
@@ -766,6 +817,7 @@ impl Controller {
     /// `ref_accel_ang` and `ref_wrench_force` / `ref_wrench_torque` (any form; no table
     /// when none is in use).
     fn set_path(&mut self, segment: usize, dmp: &CartesianDmp) {
+        self.obs.valid = false;
         let p = &self.params;
         let capped = p.ref_accel_lin > 0.0 || p.ref_accel_ang > 0.0 || p.has_wrench_budget();
         if (p.sync_form == SyncForm::Projection || capped) && segment < self.paths.len() {
@@ -842,7 +894,17 @@ impl Controller {
         o.beta_r = tank::beta_r(self.x_t, 0.0, &self.params);
         o.power = 0.0;
         o.dissipation = m.v.dot(&(d0 * m.v));
-        o.storage = 0.5 * m.v.dot(&(m.lambda * m.v)) + self.x_t;
+        let storage = 0.5 * m.v.dot(&(m.lambda * m.v)) + self.x_t;
+        // The passivity observer (Params::passivity_observer), not in Idle (no session).
+        let debit = if self.params.passivity_observer && self.mode != Mode::Idle {
+            self.obs.debit(self.obs_key(), storage, self.x_t)
+        } else {
+            0.0
+        };
+        self.x_t -= debit;
+        let o = &mut self.out;
+        o.storage = storage - debit;
+        o.observer_debit = debit;
         o.d_min_eig = self.params.d0_translation.min(self.params.d0_rotation);
         o.f_h = *f_h;
         o.phase = 1.0;
@@ -850,7 +912,13 @@ impl Controller {
         o.tau_s = 0.0;
     }
 
+    /// The labels under which a cycle runs (mode, segment, cycle), for the observer.
+    fn obs_key(&self) -> (u8, usize, usize) {
+        (self.mode.code(), self.segment, self.cycle)
+    }
+
     fn step_checked(&mut self, dt: f64, m: &Measurement) {
+        let key = self.obs_key();
         self.last_p = m.p;
         self.last_q = m.q;
         self.has_measurement = true;
@@ -874,6 +942,14 @@ impl Controller {
                 self.guided_step(dt, m, &f_h);
             }
         }
+        // This cycle's terms for the observer's next check (what (36)-(38) let V gain).
+        let o = &self.out;
+        self.obs = Observer {
+            valid: self.mode != Mode::Idle,
+            key,
+            storage: o.storage,
+            allowed: (o.v_err.dot(&o.f_h) - (1.0 - 1.0 / self.params.mu_c) * o.dissipation) * dt,
+        };
         let o = &mut self.out;
         o.mode = self.mode;
         o.segment = self.segment;
@@ -1063,6 +1139,19 @@ impl Controller {
             0.0
         };
         let storage = 0.5 * v_err.dot(&(m.lambda * v_err)) + kvf_u + self.x_t;
+        // The passivity observer (Params::passivity_observer): what the last cycle added
+        // to V beyond (36)-(38) is taken from the tank, before the tank's own step.
+        let debit = if p.passivity_observer {
+            self.obs.debit(
+                (self.mode.code(), self.segment, self.cycle),
+                storage,
+                self.x_t,
+            )
+        } else {
+            0.0
+        };
+        self.x_t -= debit;
+        let storage = storage - debit;
         // D recomputed every `damping_update_period` cycles or when kappa moved.
         // D of the double diagonalisation scales exactly with sqrt(kappa) (K = kappa K_max:
         // the generalised eigenvalues scale by kappa, the eigenvectors do not change), so
@@ -1117,6 +1206,7 @@ impl Controller {
         o.power = power;
         o.dissipation = terms.dissipation;
         o.storage = storage;
+        o.observer_debit = debit;
         o.d_min_eig = self.damping_min_eig;
         o.x_err = x_err;
         o.eta_e = eta_e;
@@ -1203,5 +1293,41 @@ impl Controller {
         self.mode = Mode::Dwell;
         self.dwell_left = self.params.gripper_dwell_s;
         self.out.segment_ended = true;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Observer;
+
+    #[test]
+    fn the_observer_debits_only_a_positive_residual_of_the_same_labels_within_the_tank() {
+        let key = (2, 1, 3);
+        let rec = Observer {
+            valid: true,
+            key,
+            storage: 1.0,
+            allowed: 0.25,
+        };
+        // r = 1.3 - 1.0 - 0.25 = 0.05 J.
+        assert!((rec.debit(key, 1.3, 0.2) - 0.05).abs() < 1e-15);
+        // No more than the tank holds, and nothing from an empty one.
+        assert_eq!(rec.debit(key, 1.3, 0.01), 0.01);
+        assert_eq!(rec.debit(key, 1.3, 0.0), 0.0);
+        // A residual at or below 0: nothing.
+        assert_eq!(rec.debit(key, 1.25, 0.2), 0.0);
+        assert_eq!(rec.debit(key, 1.1, 0.2), 0.0);
+        // Another mode, segment or cycle, or a record made invalid: nothing.
+        assert_eq!(rec.debit((3, 1, 3), 1.3, 0.2), 0.0);
+        assert_eq!(rec.debit((2, 0, 3), 1.3, 0.2), 0.0);
+        assert_eq!(rec.debit((2, 1, 4), 1.3, 0.2), 0.0);
+        let invalid = Observer {
+            valid: false,
+            ..rec
+        };
+        assert_eq!(invalid.debit(key, 1.3, 0.2), 0.0);
+        // NaN anywhere: nothing, never NaN.
+        assert_eq!(rec.debit(key, f64::NAN, 0.2), 0.0);
+        assert_eq!(rec.debit(key, 1.3, f64::NAN), 0.0);
     }
 }

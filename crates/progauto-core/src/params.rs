@@ -239,6 +239,25 @@ pub struct Params {
     pub delta_t: f64,
     /// `delta_v` of (A5)-(A6), W. Paper: 0.5.
     pub delta_v: f64,
+    /// Time-domain passivity observer on the tank (not in the paper: a departure, off by
+    /// default). Each cycle the residual of the discrete energy balance over the last
+    /// cycle, DESIGN.md's
+    /// `r = V_k - V_(k-1) - v~_(k-1)^T F_h,(k-1) dt + (1 - 1/mu_c) v~_(k-1)^T D v~_(k-1) dt`
+    /// with the controller's own (tared) `F_h`, is taken from the tank when positive, as far
+    /// as the tank holds (`x_t >= 0`): the energy a 1 kHz loop makes beyond (36)-(38)
+    /// (the zero-order hold of the command, the first-order supply) is paid from the same
+    /// finite budget as the spring, after Ryu, Kwon and Hannaford's passivity observer.
+    /// Cycles after a segment start, a mode change, a new path or a reset are skipped (V
+    /// jumps there by design). `Output::observer_debit` logs what it took.
+    ///
+    /// Off by default, measured: where the wrist sensor sees every external wrench (Fig.
+    /// 8, no object held) it takes the residual (0.011-0.033 J over 70 s) and changes
+    /// nothing else; but with an object in the gripper the sensor does not see the
+    /// object's inertia (nor does `Lambda_x`), the observer bills it, empties the tank
+    /// (0.24 J, pick-and-place without fixtures, seed 0) and with `beta_r` at 0 the
+    /// spring goes: autonomy without fixtures on 3-4 of 10 seeds instead of 9-10
+    /// (`python benches/param_study.py pick-and-place '{"passivity_observer": true}'`).
+    pub passivity_observer: bool,
 
     // ---- damping of (30) ----
     /// Damping ratio of the double-diagonalisation design for (kappa K, Lambda_x).
@@ -336,6 +355,7 @@ impl Default for Params {
             x_t0: 0.2,
             delta_t: 0.1,
             delta_v: 0.5,
+            passivity_observer: false,
             damping_ratio: 1.0,
             d0_translation: 10.0,
             d0_rotation: 1.0,

@@ -557,7 +557,7 @@ params_getters!(
     r_bar: f64, theta_bar: f64, k_vf: f64, fixtures_enabled: bool,
     lambda_1: f64, lambda_2: f64, gamma_1: f64, gamma_2: f64, f_r: f64, f_min: f64,
     k_t: f64, k_r: f64, kappa_0: f64,
-    mu_c: f64, x_bar: f64, x_t0: f64, delta_t: f64, delta_v: f64,
+    mu_c: f64, x_bar: f64, x_t0: f64, delta_t: f64, delta_v: f64, passivity_observer: bool,
     damping_ratio: f64, d0_translation: f64, d0_rotation: f64,
     damping_update_period: u32,
     goal_tolerance_m: f64, goal_tolerance_rad: f64, autonomy_exit_kappa: f64, gripper_dwell_s: f64,
@@ -1071,6 +1071,7 @@ const SIGNALS: &[(&str, usize)] = &[
     ("power", 1),
     ("dissipation", 1),
     ("storage", 1),
+    ("observer_debit", 1),
     ("d_min_eig", 1),
     ("f_h", 6),
     ("segment_ended", 1),
@@ -1120,7 +1121,13 @@ fn pack(o: &Output, singular: bool, buf: &mut [f64]) {
     put(o.v_pd.as_slice());
     put(o.a_pd.as_slice());
     put(o.feedforward.as_slice());
-    put(&[o.power, o.dissipation, o.storage, o.d_min_eig]);
+    put(&[
+        o.power,
+        o.dissipation,
+        o.storage,
+        o.observer_debit,
+        o.d_min_eig,
+    ]);
     put(o.f_h.as_slice());
     put(&[
         flag(o.segment_ended),
@@ -1217,7 +1224,8 @@ record_f64!(
     eta_e: "Scalar part of the orientation error, >= 0.",
     power: "Stiffness power v of (34), W.",
     dissipation: "Dissipated power v~^T D v~, W.",
-    storage: "Storage V of (38) at the start of the cycle, J.",
+    storage: "Storage V of (38) at the start of the cycle, J (after the observer's debit).",
+    observer_debit: "Energy the passivity observer took from the tank in this cycle, J (Params.passivity_observer).",
     d_min_eig: "Lower bound of the smallest eigenvalue of D in use.",
 );
 

@@ -157,8 +157,12 @@ pub struct Session {
 /// Teaches the two-segment task with a person of hand stiffness `k` who lets go once the
 /// robot is autonomous; runs `cycles` task cycles (or until `max_time`).
 pub fn teach(ctrl: Controller, k: f64, max_time: f64, keep: bool) -> Session {
+    teach_at(ctrl, k, max_time, keep, 1e-3)
+}
+
+/// [`teach`] with the control period `dt` (s).
+pub fn teach_at(ctrl: Controller, k: f64, max_time: f64, keep: bool, dt: f64) -> Session {
     let segs = task();
-    let dt = 1e-3;
     let mut ctrl = ctrl;
     let mut body = Body::new(segs[0].p0, segs[0].q0);
     ctrl.step(dt, &body.measurement(Vector6::zeros())).unwrap();
