@@ -431,3 +431,65 @@ def test_position_only_synchronisation_keeps_the_feedforward_bounds() -> None:
     assert m["demonstrations_to_autonomy"] is None
     assert m["peak_feedforward_N"] < 20.0
     assert m["peak_feedforward_Nm"] < 2.0
+
+
+def test_the_energy_residual_off_the_reference_is_first_order_in_the_control_period() -> None:
+    """DESIGN.md: over simulated runs the energy balance stays at discretisation level.
+    Where it passes 0.01 J (Fig. 8's position-only variant: kappa ~ 0, the robot
+    centimetres off the reference for tens of seconds) the test is that it is
+    discretisation: with the gripper's unmodelled wrench counted, halving the period of
+    plant and controller together halves it (a residual of order dt^2 per step over T/dt
+    steps). A wrench missing from the balance, or energy the law makes at any rate,
+    would not shrink with dt and would hold the ratio near 1. Measured, seed 0, 25 s:
+    0.00303 J at 1 ms, 0.00152 J at 0.5 ms (ratio 0.50); over 70 s and 2, 1, 0.5,
+    0.25 ms the residual is 21.4 J/s * dt + 0.0001 J (`python
+    benches/energy_convergence.py sync-comparison --variant position-only`). The
+    residual without the gripper's wrench shrinks less (0.61: that wrench does not
+    vanish with dt)."""
+    from progauto.metrics import energy_residuals
+    from progauto.operator import OperatorParams
+    from progauto.robot import load_robot
+
+    sums = []
+    for dt in (1e-3, 5e-4):
+        spec = load_robot()
+        spec.model.opt.timestep = dt
+        base = pa.Params()
+        prm = base.replace(sync_weights=list(base.m6)[:3] + [0.0, 0.0, 0.0])
+        cfg = SimConfig(params=prm, operator=OperatorParams(), seed=0, duration_s=25.0, robot=spec, gripper_closed_at_start=False)
+        res = simulate(scenarios.sync_task(spec), cfg)
+        r, keep = energy_residuals(res, unmodelled=True)
+        sums.append(float(np.clip(r[keep], 0.0, None).sum()))
+    assert sums[0] > 1e-3, sums  # there is a residual to measure
+    assert 0.4 < sums[1] / sums[0] < 0.6, sums
+
+
+def test_the_passivity_observer_pays_the_residual_where_the_sensor_sees_every_wrench() -> None:
+    """`Params(passivity_observer=True)`: each cycle's positive residual of DESIGN.md's
+    balance, with the wrench the wrist sensor measures, is taken from the tank. On Fig. 8's
+    position-only run (no object held: the sensor sees the person's whole wrench) the
+    metric is then 0 to rounding, what the observer took is what the run without it
+    leaves, the person and the robot do not notice (the tank stays above delta_t, where
+    its level changes nothing: the same RMS error to every digit), and the balance with
+    the gripper's wrench counted, which the sensor does not see, keeps that wrench's
+    part. Measured, seed 0, 25 s: 0.00327 J without, 4e-14 J with (0.00327 J taken), and
+    0.00067 J with the gripper's wrench counted. Off by default: with an object in the
+    gripper the sensor does not see its inertia, the observer bills it and drains the
+    tank (README, Known limits)."""
+    from progauto.operator import OperatorParams
+    from progauto.robot import load_robot
+    from progauto.metrics import run_metrics
+
+    spec = load_robot()
+    base = pa.Params()
+    out = {}
+    for obs in (False, True):
+        prm = base.replace(sync_weights=list(base.m6)[:3] + [0.0, 0.0, 0.0], passivity_observer=obs)
+        cfg = SimConfig(params=prm, operator=OperatorParams(), seed=0, duration_s=25.0, robot=spec, gripper_closed_at_start=False)
+        out[obs] = run_metrics(simulate(scenarios.sync_task(spec), cfg))
+    off, on = out[False], out[True]
+    assert off["observer_debit_J"] == 0.0 and off["energy_balance_max_J"] > 1e-3
+    assert on["energy_balance_max_J"] < 1e-9
+    assert 0.8 * off["energy_balance_max_J"] < on["observer_debit_J"] < 1.25 * off["energy_balance_max_J"]
+    assert abs(on["rms_orientation_error_rad"] - off["rms_orientation_error_rad"]) < 1e-12
+    assert on["energy_balance_with_unmodelled_J"] > 1e-4
