@@ -234,28 +234,33 @@ impl Output {
 /// ([`Params::passivity_observer`]).
 #[derive(Debug, Clone, Copy)]
 struct Observer {
-    /// The terms belong to a cycle that ran under `key` (mode, segment, cycle at its
-    /// start) and nothing since has moved `V` by design (a segment start, a new path, a
-    /// stop, a reset).
+    /// The cycle ran with a reference (Guided, Autonomous, Dwell, Stopped): in Free the
+    /// tank is untouched (DESIGN.md), in Idle there is no session.
     valid: bool,
-    key: (u8, usize, usize),
+    /// Mode, segment, cycle and [`Controller`]'s observer epoch at the start of that
+    /// cycle: every call that moves `V` by design (a segment start, a new path, a stop or
+    /// resume) advances the epoch, so a record from before it never matches.
+    key: ObsKey,
     /// `V` at the start of that cycle, after its own debit, J.
     storage: f64,
     /// What that cycle may add to `V`: `(v~^T F_h - (1 - 1/mu_c) v~^T D v~) dt`, J.
     allowed: f64,
 }
 
+/// (mode code, segment, cycle, epoch).
+type ObsKey = (u8, usize, usize, u64);
+
 impl Observer {
     const NONE: Self = Self {
         valid: false,
-        key: (0, 0, 0),
+        key: (0, 0, 0, 0),
         storage: 0.0,
         allowed: 0.0,
     };
 
     /// This cycle's debit: the positive residual `storage - V_prev - allowed`, at most
     /// the tank level `x_t`; 0 for an invalid record, another key, or a NaN.
-    fn debit(&self, key: (u8, usize, usize), storage: f64, x_t: f64) -> f64 {
+    fn debit(&self, key: ObsKey, storage: f64, x_t: f64) -> f64 {
         if !self.valid || self.key != key {
             return 0.0;
         }
@@ -369,8 +374,10 @@ pub struct Controller {
     last_p: Vector3<f64>,
     last_q: Quat,
     has_measurement: bool,
-    /// The passivity observer's record of the last cycle.
+    /// The passivity observer's record of the last cycle, and its epoch (advanced by every
+    /// call that moves `V` by design).
     obs: Observer,
+    obs_epoch: u64,
     out: Output,
 }
 
@@ -475,6 +482,7 @@ impl Controller {
             last_q: quat::identity(),
             has_measurement: false,
             obs: Observer::NONE,
+            obs_epoch: 0,
             out: Output::idle(),
             params,
         })
@@ -620,7 +628,7 @@ impl Controller {
         self.recordings[self.active].clear();
         self.segment_untouched = true;
         // The DMP reset moves x~ and v~: V jumps, by design.
-        self.obs.valid = false;
+        self.obs_epoch = self.obs_epoch.wrapping_add(1);
         // A new path: the wrench cap is recomputed in the segment's first cycle.
         self.wrench_cap_age = u32::MAX;
         self.clock_unstarted = true;
@@ -728,7 +736,7 @@ impl Controller {
                 self.mode = Mode::Stopped;
                 self.out.mode = self.mode;
                 // The reference is now the held pose.
-                self.obs.valid = false;
+                self.obs_epoch = self.obs_epoch.wrapping_add(1);
                 Ok(())
             }
             _ => Err(self.invalid("stop", "nothing to stop")),
@@ -742,7 +750,7 @@ impl Controller {
         }
         self.mode = self.stopped_from;
         self.out.mode = self.mode;
-        self.obs.valid = false;
+        self.obs_epoch = self.obs_epoch.wrapping_add(1);
         Ok(())
     }
 
@@ -817,7 +825,7 @@ impl Controller {
     /// `ref_accel_ang` and `ref_wrench_force` / `ref_wrench_torque` (any form; no table
     /// when none is in use).
     fn set_path(&mut self, segment: usize, dmp: &CartesianDmp) {
-        self.obs.valid = false;
+        self.obs_epoch = self.obs_epoch.wrapping_add(1);
         let p = &self.params;
         let capped = p.ref_accel_lin > 0.0 || p.ref_accel_ang > 0.0 || p.has_wrench_budget();
         if (p.sync_form == SyncForm::Projection || capped) && segment < self.paths.len() {
@@ -894,17 +902,9 @@ impl Controller {
         o.beta_r = tank::beta_r(self.x_t, 0.0, &self.params);
         o.power = 0.0;
         o.dissipation = m.v.dot(&(d0 * m.v));
-        let storage = 0.5 * m.v.dot(&(m.lambda * m.v)) + self.x_t;
-        // The passivity observer (Params::passivity_observer), not in Idle (no session).
-        let debit = if self.params.passivity_observer && self.mode != Mode::Idle {
-            self.obs.debit(self.obs_key(), storage, self.x_t)
-        } else {
-            0.0
-        };
-        self.x_t -= debit;
-        let o = &mut self.out;
-        o.storage = storage - debit;
-        o.observer_debit = debit;
+        o.storage = 0.5 * m.v.dot(&(m.lambda * m.v)) + self.x_t;
+        // The tank is untouched without a reference (DESIGN.md): no observer here either.
+        o.observer_debit = 0.0;
         o.d_min_eig = self.params.d0_translation.min(self.params.d0_rotation);
         o.f_h = *f_h;
         o.phase = 1.0;
@@ -912,13 +912,14 @@ impl Controller {
         o.tau_s = 0.0;
     }
 
-    /// The labels under which a cycle runs (mode, segment, cycle), for the observer.
-    fn obs_key(&self) -> (u8, usize, usize) {
-        (self.mode.code(), self.segment, self.cycle)
+    /// The labels under which a cycle runs (mode, segment, cycle, epoch), for the observer.
+    fn obs_key(&self) -> ObsKey {
+        (self.mode.code(), self.segment, self.cycle, self.obs_epoch)
     }
 
     fn step_checked(&mut self, dt: f64, m: &Measurement) {
         let key = self.obs_key();
+        let referenced = !matches!(self.mode, Mode::Idle | Mode::Free);
         self.last_p = m.p;
         self.last_q = m.q;
         self.has_measurement = true;
@@ -945,7 +946,7 @@ impl Controller {
         // This cycle's terms for the observer's next check (what (36)-(38) let V gain).
         let o = &self.out;
         self.obs = Observer {
-            valid: self.mode != Mode::Idle,
+            valid: referenced,
             key,
             storage: o.storage,
             allowed: (o.v_err.dot(&o.f_h) - (1.0 - 1.0 / self.params.mu_c) * o.dissipation) * dt,
@@ -1142,11 +1143,7 @@ impl Controller {
         // The passivity observer (Params::passivity_observer): what the last cycle added
         // to V beyond (36)-(38) is taken from the tank, before the tank's own step.
         let debit = if p.passivity_observer {
-            self.obs.debit(
-                (self.mode.code(), self.segment, self.cycle),
-                storage,
-                self.x_t,
-            )
+            self.obs.debit(self.obs_key(), storage, self.x_t)
         } else {
             0.0
         };
@@ -1302,7 +1299,7 @@ mod tests {
 
     #[test]
     fn the_observer_debits_only_a_positive_residual_of_the_same_labels_within_the_tank() {
-        let key = (2, 1, 3);
+        let key = (2, 1, 3, 7);
         let rec = Observer {
             valid: true,
             key,
@@ -1317,10 +1314,11 @@ mod tests {
         // A residual at or below 0: nothing.
         assert_eq!(rec.debit(key, 1.25, 0.2), 0.0);
         assert_eq!(rec.debit(key, 1.1, 0.2), 0.0);
-        // Another mode, segment or cycle, or a record made invalid: nothing.
-        assert_eq!(rec.debit((3, 1, 3), 1.3, 0.2), 0.0);
-        assert_eq!(rec.debit((2, 0, 3), 1.3, 0.2), 0.0);
-        assert_eq!(rec.debit((2, 1, 4), 1.3, 0.2), 0.0);
+        // Another mode, segment, cycle or epoch, or a record without a reference: nothing.
+        assert_eq!(rec.debit((2, 1, 3, 8), 1.3, 0.2), 0.0);
+        assert_eq!(rec.debit((3, 1, 3, 7), 1.3, 0.2), 0.0);
+        assert_eq!(rec.debit((2, 0, 3, 7), 1.3, 0.2), 0.0);
+        assert_eq!(rec.debit((2, 1, 4, 7), 1.3, 0.2), 0.0);
         let invalid = Observer {
             valid: false,
             ..rec

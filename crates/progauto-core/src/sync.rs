@@ -239,20 +239,21 @@ pub fn wrench_phase_accel_bound(
             (limit - a).max(0.0) / v
         }
     };
-    let b = part(
+    let lin = part(
         p.ref_wrench_force,
         w_a.fixed_rows::<3>(0).norm(),
         w_v.fixed_rows::<3>(0).norm(),
-    )
-    .min(part(
+    );
+    let ang = part(
         p.ref_wrench_torque,
         w_a.fixed_rows::<3>(3).norm(),
         w_v.fixed_rows::<3>(3).norm(),
-    ));
-    if b.is_nan() {
+    );
+    // A NaN in either part is 0 (f64::min would pass the other part through).
+    if lin.is_nan() || ang.is_nan() {
         0.0
     } else {
-        b
+        lin.min(ang)
     }
 }
 
@@ -752,6 +753,10 @@ mod tests {
         // NaN in: the bound is 0, never NaN.
         let nan = Vector6::repeat(f64::NAN);
         assert_eq!(wrench_phase_accel_bound(&lambda, &nan, &a_now, &p), 0.0);
+        // ... also when only one part is NaN.
+        let mut half = v_nom;
+        half[0] = f64::NAN;
+        assert_eq!(wrench_phase_accel_bound(&lambda, &half, &a_now, &p), 0.0);
     }
 
     #[test]

@@ -10,7 +10,7 @@ use progauto_core::{Controller, Output, Params};
 /// A coarse period, so that the discretisation residual is well above rounding.
 const DT: f64 = 4e-3;
 
-/// DESIGN.md's per-step residuals `r_k = V_(k+1) - V_k - v~_k^T F_h,k dt + (1 - 1/mu_c)
+/// DESIGN.md's per-step residuals, in the cycles with a reference, `r_k = V_(k+1) - V_k - v~_k^T F_h,k dt + (1 - 1/mu_c)
 /// v~_k^T D_k v~_k dt` over the cycles whose labels (mode, segment, cycle) do not change
 /// between `k - 1` and `k + 1` (the metric's mask: V jumps at segment starts by design).
 fn residuals(out: &[Output], mu_c: f64) -> Vec<f64> {
@@ -18,7 +18,10 @@ fn residuals(out: &[Output], mu_c: f64) -> Vec<f64> {
     let mut r = Vec::new();
     for k in 1..out.len() - 1 {
         let (a, b, c) = (&out[k - 1], &out[k], &out[k + 1]);
-        if label(a) != label(b) || label(b) != label(c) || b.mode.name() == "Idle" {
+        // Free (the first demonstration) and Idle have no reference: the tank, and with it
+        // the observer, is untouched there (DESIGN.md).
+        if label(a) != label(b) || label(b) != label(c) || matches!(b.mode.name(), "Idle" | "Free")
+        {
             continue;
         }
         r.push(
