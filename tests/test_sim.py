@@ -344,7 +344,8 @@ def test_modification_is_penetrated_reentered_relearned(modification_runs: list[
 def test_modification_relearned_within_5_mm(modification_runs: list[dict]) -> None:
     """The issue's 5 mm between the re-fitted DMP and the modified execution. Met on all
     five seeds 0-4 at 150 s (1.6-3.5 mm; `python benches/param_study.py modification '{}'
-    --seeds 5`), asserted on two. What limits it is the DMP's resolution: the modified
+    --seeds 5`; the same over 250 s: the re-fit follows the first modified pass),
+    asserted on two (seed 2 over 250 s, seed 3 over 150 s). What limits it is the DMP's resolution: the modified
     segment lasts about 6.6 s and its detour starts within 0.2 s; with the earlier 30
     kernels (`'{"n_kernels": 30}'`, same command, this session's finger servo) the re-fit
     smoothed the push's onset and two of five were over (4.2-5.5 mm; 4.1-5.4 mm before
@@ -440,12 +441,13 @@ def test_the_energy_residual_off_the_reference_is_first_order_in_the_control_per
     discretisation: with the gripper's unmodelled wrench counted, halving the period of
     plant and controller together halves it (a residual of order dt^2 per step over T/dt
     steps). A wrench missing from the balance, or energy the law makes at any rate,
-    would not shrink with dt and would hold the ratio near 1. Measured, seed 0, 25 s:
+    does not shrink with dt and moves the ratio toward 1: leaving the fingers' wrench out
+    already gives 0.61, over the bound of 0.56. Measured, seed 0, 25 s:
     0.00303 J at 1 ms, 0.00152 J at 0.5 ms (ratio 0.50); over 70 s and 2, 1, 0.5,
     0.25 ms the residual is 21.4 J/s * dt + 0.0001 J (`python
     benches/energy_convergence.py sync-comparison --variant position-only`). The
     residual without the gripper's wrench shrinks less (0.61: that wrench does not
-    vanish with dt)."""
+    vanish with dt), which this test would catch."""
     from progauto.metrics import energy_residuals
     from progauto.operator import OperatorParams
     from progauto.robot import load_robot
@@ -461,21 +463,22 @@ def test_the_energy_residual_off_the_reference_is_first_order_in_the_control_per
         r, keep = energy_residuals(res, unmodelled=True)
         sums.append(float(np.clip(r[keep], 0.0, None).sum()))
     assert sums[0] > 1e-3, sums  # there is a residual to measure
-    assert 0.4 < sums[1] / sums[0] < 0.6, sums
+    assert 0.44 < sums[1] / sums[0] < 0.56, sums
 
 
 def test_the_passivity_observer_pays_the_residual_where_the_sensor_sees_every_wrench() -> None:
     """`Params(passivity_observer=True)`: each cycle's positive residual of DESIGN.md's
     balance, with the wrench the wrist sensor measures, is taken from the tank. On Fig. 8's
     position-only run (no object held: the sensor sees the person's whole wrench) the
-    metric is then 0 to rounding, what the observer took is what the run without it
-    leaves, the person and the robot do not notice (the tank stays above delta_t, where
-    its level changes nothing: the same RMS error to every digit), and the balance with
-    the gripper's wrench counted, which the sensor does not see, keeps that wrench's
-    part. Measured, seed 0, 25 s: 0.00327 J without, 4e-14 J with (0.00327 J taken), and
-    0.00067 J with the gripper's wrench counted. Off by default: with an object in the
-    gripper the sensor does not see its inertia, the observer bills it and drains the
-    tank (README, Known limits)."""
+    metric is then what the first, free demonstration leaves (there the tank, and the
+    observer with it, is untouched: 2e-8 J), what the observer took is what the run
+    without it leaves, the person and the robot do not notice (the tank stays above
+    delta_t, where its level changes nothing: the same RMS error to every digit), and
+    the balance with the gripper's wrench counted, which the sensor does not see, keeps
+    that wrench's part. Measured, seed 0, 25 s: 0.00327 J without, 2.3e-8 J with
+    (0.00327 J taken), and 0.00067 J with the gripper's wrench counted. Off by default
+    (README, Known limits: with an object held the sensor sees neither its weight nor
+    its inertia, and their work stays outside what the observer pays)."""
     from progauto.operator import OperatorParams
     from progauto.robot import load_robot
     from progauto.metrics import run_metrics
@@ -489,7 +492,8 @@ def test_the_passivity_observer_pays_the_residual_where_the_sensor_sees_every_wr
         out[obs] = run_metrics(simulate(scenarios.sync_task(spec), cfg))
     off, on = out[False], out[True]
     assert off["observer_debit_J"] == 0.0 and off["energy_balance_max_J"] > 1e-3
-    assert on["energy_balance_max_J"] < 1e-9
+    assert on["energy_balance_max_J"] < 1e-6
+    assert on["tank_min_J"] > base.delta_t
     assert 0.8 * off["energy_balance_max_J"] < on["observer_debit_J"] < 1.25 * off["energy_balance_max_J"]
     assert abs(on["rms_orientation_error_rad"] - off["rms_orientation_error_rad"]) < 1e-12
     assert on["energy_balance_with_unmodelled_J"] > 1e-4

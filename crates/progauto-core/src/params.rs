@@ -187,7 +187,8 @@ pub struct Params {
     /// ([`crate::path::PathTable::wrench_cap`], recomputed every
     /// `damping_update_period` cycles). `ref_accel_lin` bounds the acceleration; this
     /// bounds what it costs on the arm, which grows with `Lambda_x` (without it 2.28 N m
-    /// after a modification, seed 2, 150 s; 1.87 N m with it). Where the
+    /// after a modification, seed 2, 150 s; 1.87 N m with it, 1.82 N m with the clock's
+    /// acceleration budgeted as below). Where the
     /// phase-acceleration bound is relaxed above `max_phase_accel`, the clock's own
     /// acceleration `Lambda_x sigma-dot v_nom` gets what is left of the budget
     /// ([`crate::sync::wrench_phase_accel_bound`]; before it, seed 2 reached 2.003 N m
@@ -250,13 +251,18 @@ pub struct Params {
     /// Cycles after a segment start, a mode change, a new path or a reset are skipped (V
     /// jumps there by design). `Output::observer_debit` logs what it took.
     ///
-    /// Off by default, measured: where the wrist sensor sees every external wrench (Fig.
-    /// 8, no object held) it takes the residual (0.011-0.033 J over 70 s) and changes
-    /// nothing else; but with an object in the gripper the sensor does not see the
-    /// object's inertia (nor does `Lambda_x`), the observer bills it, empties the tank
-    /// (0.24 J, pick-and-place without fixtures, seed 0) and with `beta_r` at 0 the
-    /// spring goes: autonomy without fixtures on 3-4 of 10 seeds instead of 9-10
-    /// (`python benches/param_study.py pick-and-place '{"passivity_observer": true}'`).
+    /// Not in Free or Idle: without a reference the tank is untouched (DESIGN.md). After
+    /// lost cycles the interval is longer than the period the record was billed for, so
+    /// the first cycle after them may be billed more than its share.
+    ///
+    /// Off by default (README, Known limits): it is not the paper's tank. Measured on:
+    /// Fig. 8 (10 seeds) the metric goes to 0 with every handover and RMS error the
+    /// same; pick-and-place (10 seeds, both operators, with and without fixtures) the
+    /// same handovers; after a modification (5 seeds, 250 s) 0.0056-0.019 J instead of
+    /// 0.012-0.042 J, since with an object in the gripper the tared sensor sees neither
+    /// the object's weight nor its inertia (nor do `Lambda_x` and the gravity model) and
+    /// their work stays outside the balance it pays (`python benches/param_study.py
+    /// modification '{"passivity_observer": true}' --seeds 5 --duration 250`).
     pub passivity_observer: bool,
 
     // ---- damping of (30) ----

@@ -275,7 +275,8 @@ impl PathTable {
     /// it); `Lambda_x` of now stands in for the `Lambda_x` ahead. The scan stops where the
     /// slack alone reaches the best cap (at most `sigma_max / slack` entries: 113 at the
     /// defaults). The clock's own acceleration term `sigma-dot v_nom` is not in this cap
-    /// (the controller bounds it with what the cap leaves,
+    /// (where the phase-acceleration bound is relaxed, the controller gives it what the
+    /// reference's present acceleration leaves of the budget,
     /// [`crate::sync::wrench_phase_accel_bound`], down to `max_phase_accel`), nor the
     /// Coriolis term `C_x v`: leave them a margin. `infinity` for an empty table or no budget.
     #[must_use]
