@@ -255,7 +255,9 @@ pub struct Params {
     /// lost cycles the interval is longer than the period the record was billed for, so
     /// the first cycle after them may be billed more than its share.
     ///
-    /// Off by default (README, Known limits): it is not the paper's tank. Measured on:
+    /// Off by default (README, Known limits): it is not the paper's tank, and in the
+    /// sweep it empties the tank in 7 of 113 runs, none of which then hands over (two
+    /// handovers of the soft, quickly yielding hands lost). Measured on:
     /// Fig. 8 (10 seeds) the metric goes to 0 with every handover and RMS error the
     /// same; pick-and-place (10 seeds, both operators, with and without fixtures) the
     /// same handovers; after a modification (5 seeds, 250 s) 0.0056-0.019 J instead of
