@@ -944,13 +944,17 @@ impl Controller {
             }
         }
         // This cycle's terms for the observer's next check (what (36)-(38) let V gain).
-        let o = &self.out;
-        self.obs = Observer {
-            valid: referenced,
-            key,
-            storage: o.storage,
-            allowed: (o.v_err.dot(&o.f_h) - (1.0 - 1.0 / self.params.mu_c) * o.dissipation) * dt,
-        };
+        // Only when the observer is on: nothing extra on the 1 kHz path otherwise.
+        if self.params.passivity_observer {
+            let o = &self.out;
+            self.obs = Observer {
+                valid: referenced,
+                key,
+                storage: o.storage,
+                allowed: (o.v_err.dot(&o.f_h) - (1.0 - 1.0 / self.params.mu_c) * o.dissipation)
+                    * dt,
+            };
+        }
         let o = &mut self.out;
         o.mode = self.mode;
         o.segment = self.segment;
