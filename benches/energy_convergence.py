@@ -50,13 +50,12 @@ def _run(args: argparse.Namespace, dt: float) -> dict:
             fixtures=not args.no_fixtures, seed=args.seed, robot=spec, duration_s=args.duration or 90.0
         )
         m = metrics
-    r_u, keep = energy_residuals(res, unmodelled=True)
-    r, _ = energy_residuals(res)
+    r, keep = energy_residuals(res)
     return {
         "dt_s": dt,
         "steps": len(r),
         "energy_balance_max_J": float(m["energy_balance_max_J"]),
-        "with_unmodelled_J": float(np.clip(np.where(keep, r_u, 0.0), 0.0, None).sum()),
+        "with_unmodelled_J": float(m["energy_balance_with_unmodelled_J"]),
         "signed_sum_J": float(np.where(keep, r, 0.0).sum()),
         "demonstrations_to_autonomy": m.get("demonstrations_to_autonomy"),
         "wall_s": time.perf_counter() - t0,

@@ -408,6 +408,22 @@ def test_sync_comparison_orientation_synchronisation_hands_over_earlier(sync_run
         assert po["peak_feedforward_N"] < 20.0 and po["peak_feedforward_Nm"] < 2.0
 
 
+def _position_only_run(*, seed: int, duration_s: float, dt: float | None = None, **params: object) -> dict:
+    """The metrics of Fig. 8's position-only variant alone (the nominal person), with
+    Params overrides and, given ``dt``, the plant's timestep (and with it the
+    controller's period) set to it."""
+    from progauto.metrics import run_metrics
+    from progauto.operator import OperatorParams
+    from progauto.robot import load_robot
+
+    spec = load_robot()
+    if dt is not None:
+        spec.model.opt.timestep = dt
+    prm = scenarios.position_only(pa.Params(**params))
+    cfg = SimConfig(params=prm, operator=OperatorParams(), seed=seed, duration_s=duration_s, robot=spec, gripper_closed_at_start=False)
+    return run_metrics(simulate(scenarios.sync_task(spec), cfg))
+
+
 def test_position_only_synchronisation_keeps_the_feedforward_bounds() -> None:
     """Fig. 8's position-only variant, seed 3, 70 s (nominal person): it never hands over,
     its DMP lags the turn and races to catch up, and each guided repetition it is
@@ -420,15 +436,7 @@ def test_position_only_synchronisation_keeps_the_feedforward_bounds() -> None:
     budget 9.8 N and 1.85 N m). Its energy residual is over the 0.01 J bound either way
     (0.027 J with the caps, 0.032 J without; README, Known limits), so that is not
     asserted here."""
-    from progauto.metrics import run_metrics
-    from progauto.operator import OperatorParams
-    from progauto.robot import load_robot
-
-    spec = load_robot()
-    base = pa.Params()
-    prm = base.replace(sync_weights=list(base.m6)[:3] + [0.0, 0.0, 0.0])
-    cfg = SimConfig(params=prm, operator=OperatorParams(), seed=3, duration_s=70.0, robot=spec, gripper_closed_at_start=False)
-    m = run_metrics(simulate(scenarios.sync_task(spec), cfg))
+    m = _position_only_run(seed=3, duration_s=70.0)
     assert m["demonstrations_to_autonomy"] is None
     assert m["peak_feedforward_N"] < 20.0
     assert m["peak_feedforward_Nm"] < 2.0
@@ -448,20 +456,7 @@ def test_the_energy_residual_off_the_reference_is_first_order_in_the_control_per
     benches/energy_convergence.py sync-comparison --variant position-only`). The
     residual without the gripper's wrench shrinks less (0.61: that wrench does not
     vanish with dt), which this test would catch."""
-    from progauto.metrics import energy_residuals
-    from progauto.operator import OperatorParams
-    from progauto.robot import load_robot
-
-    sums = []
-    for dt in (1e-3, 5e-4):
-        spec = load_robot()
-        spec.model.opt.timestep = dt
-        base = pa.Params()
-        prm = base.replace(sync_weights=list(base.m6)[:3] + [0.0, 0.0, 0.0])
-        cfg = SimConfig(params=prm, operator=OperatorParams(), seed=0, duration_s=25.0, robot=spec, gripper_closed_at_start=False)
-        res = simulate(scenarios.sync_task(spec), cfg)
-        r, keep = energy_residuals(res, unmodelled=True)
-        sums.append(float(np.clip(r[keep], 0.0, None).sum()))
+    sums = [_position_only_run(seed=0, duration_s=25.0, dt=dt)["energy_balance_with_unmodelled_J"] for dt in (1e-3, 5e-4)]
     assert sums[0] > 1e-3, sums  # there is a residual to measure
     assert 0.44 < sums[1] / sums[0] < 0.56, sums
 
@@ -479,18 +474,8 @@ def test_the_passivity_observer_pays_the_residual_where_the_sensor_sees_every_wr
     (0.00327 J taken), and 0.00067 J with the gripper's wrench counted. Off by default
     (README, Known limits: with an object held the sensor sees neither its weight nor
     its inertia, and their work stays outside what the observer pays)."""
-    from progauto.operator import OperatorParams
-    from progauto.robot import load_robot
-    from progauto.metrics import run_metrics
-
-    spec = load_robot()
     base = pa.Params()
-    out = {}
-    for obs in (False, True):
-        prm = base.replace(sync_weights=list(base.m6)[:3] + [0.0, 0.0, 0.0], passivity_observer=obs)
-        cfg = SimConfig(params=prm, operator=OperatorParams(), seed=0, duration_s=25.0, robot=spec, gripper_closed_at_start=False)
-        out[obs] = run_metrics(simulate(scenarios.sync_task(spec), cfg))
-    off, on = out[False], out[True]
+    off, on = (_position_only_run(seed=0, duration_s=25.0, passivity_observer=obs) for obs in (False, True))
     assert off["observer_debit_J"] == 0.0 and off["energy_balance_max_J"] > 1e-3
     assert on["energy_balance_max_J"] < 1e-6
     assert on["tank_min_J"] > base.delta_t

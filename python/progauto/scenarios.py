@@ -242,6 +242,12 @@ def run_modification(
     return m, res
 
 
+def position_only(params: Params) -> Params:
+    """Fig. 8's position-only synchronisation: ``params`` with the orientation block of
+    M in (8) set to zero."""
+    return params.replace(sync_weights=list(params.m6)[:3] + [0.0, 0.0, 0.0])
+
+
 def run_sync_comparison(
     *,
     seed: int = 0,
@@ -261,10 +267,9 @@ def run_sync_comparison(
     spec = robot if isinstance(robot, RobotSpec) else load_robot(robot)
     task = sync_task(spec)
     base = params or Params()
-    m6 = list(base.m6)
     variants = {
         "position+orientation": base,
-        "position-only": base.replace(sync_weights=m6[:3] + [0.0, 0.0, 0.0]),
+        "position-only": position_only(base),
     }
     op = operator or OperatorParams()
     metrics: dict[str, Any] = {"scenario": "sync-comparison", "seed": seed, "variants": {}}
