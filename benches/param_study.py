@@ -7,6 +7,7 @@ Usage::
     python benches/param_study.py pick-and-place '{"max_phase_accel": 0.5}'   # 10 seeds x 90 s,
         # both operators (timing variation 0 and 5 %), with and without fixtures
     python benches/param_study.py modification '{}' --seeds 5 --duration 250
+    python benches/param_study.py modification '{}' --seeds 5 --duration 250 --operator '{"least_jerk_via_times": true}'
     python benches/param_study.py sync-comparison '{}' --seeds 10   # --timing 0.2: 20 % timing variation;
         # --operator '{"rest_yield": 0}': the earlier simulated person
     python benches/param_study.py pick-and-place '{}' --noise 1.0 --seeds 5 --timing 0.05 --fixtures-only
@@ -42,8 +43,8 @@ def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float, A
     from progauto.robot import load_robot
     from progauto.sim import SimConfig, simulate
 
-    fixtures, seed, timing, duration, kw, noise, segment_s = job
-    op = replace(OperatorParams(), timing_std=timing)
+    fixtures, seed, timing, duration, kw, noise, segment_s, op_kw = job
+    op = replace(OperatorParams(), **{**op_kw, "timing_std": timing})
     if noise == 0.0:
         m, _ = scenarios.run_pick_and_place(
             fixtures=fixtures, seed=seed, duration_s=duration, operator=op, params=_params(kw),
@@ -60,11 +61,14 @@ def _pick_and_place(job: tuple[bool, int, float, float, dict[str, Any], float, A
     return {"fixtures": fixtures, "seed": seed, "timing": timing, **m}
 
 
-def _modification(job: tuple[int, float, dict[str, Any]]) -> dict[str, Any]:
+def _modification(job: tuple[int, float, dict[str, Any], dict[str, Any]]) -> dict[str, Any]:
     from progauto import scenarios
+    from progauto.operator import OperatorParams
 
-    seed, duration, kw = job
-    m, res = scenarios.run_modification(seed=seed, duration_s=duration, params=_params(kw))
+    seed, duration, kw, op_kw = job
+    # The scenario's practised person (timing variation 0), with the overrides.
+    op = replace(OperatorParams(), **{"timing_std": 0.0, **op_kw})
+    m, res = scenarios.run_modification(seed=seed, duration_s=duration, params=_params(kw), operator=op)
     t = res.log.time[: len(res.log)]
     m["autonomy_entered_at_s"] = [round(float(t[k]), 1) for k in np.flatnonzero(res.log["autonomy_entered"] > 0.5)]
     m["seed"] = seed
@@ -108,16 +112,18 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=None, help="s (default 90, 150, 70 by scenario)")
     ap.add_argument("--timing", type=float, action="append", help="operator timing variation(s) (pick-and-place default 0 and 0.05; sync-comparison: one, default the nominal 0.05)")
     ap.add_argument("--fixtures-only", action="store_true")
-    ap.add_argument("--operator", default="{}", help='sync-comparison: OperatorParams overrides as JSON, e.g. \'{"rest_yield": 0}\'')
+    ap.add_argument("--operator", default="{}", help='OperatorParams overrides as JSON, e.g. \'{"rest_yield": 0}\' or \'{"least_jerk_via_times": true}\' (pick-and-place: --timing sets timing_std)')
     ap.add_argument("--noise", type=float, default=0.0, help="wrist force noise, N (30 Hz filter)")
     ap.add_argument("--segment-duration", type=float, default=None, help="pick-and-place: the person's segment duration, s (default: the scenario's, scenarios.PICK_AND_PLACE_SEGMENT_S, 5.5, the paper's pace)")
     args = ap.parse_args()
     kw = json.loads(args.params)
+    op_kw = json.loads(args.operator)
     t0 = time.time()
     print(
         f"{args.scenario}, params {kw}, seeds 0-{args.seeds - 1}"
         + (f", noise {args.noise} N" if args.noise else "")
         + (f", segments of {args.segment_duration:g} s" if args.segment_duration is not None else "")
+        + (f", operator {op_kw}" if op_kw else "")
     )
     with ProcessPoolExecutor(2) as ex:
         if args.scenario == "pick-and-place":
@@ -125,7 +131,7 @@ def main() -> None:
             timings = args.timing or [0.0, 0.05]
             fixtures = (True,) if args.fixtures_only else (True, False)
             jobs = [
-                (f, s, tm, duration, kw, args.noise, args.segment_duration)
+                (f, s, tm, duration, kw, args.noise, args.segment_duration, op_kw)
                 for f in fixtures
                 for tm in timings
                 for s in range(args.seeds)
@@ -137,7 +143,7 @@ def main() -> None:
                     print(f"  fixtures={f!s:5} timing {tm:g}: {_demos(sel)}; {_bounds(sel)}")
         elif args.scenario == "modification":
             duration = args.duration or 150.0
-            for m in ex.map(_modification, [(s, duration, kw) for s in range(args.seeds)]):
+            for m in ex.map(_modification, [(s, duration, kw, op_kw) for s in range(args.seeds)]):
                 print(
                     f"  seed {m['seed']}: kappa < 0.5 after {m.get('kappa_below_half_after_s')} s, re-entered "
                     f"{m.get('fixture_reentered')}, re-fit within {1e3 * m.get('relearned_path_max_deviation_m', float('nan')):.1f} mm, "
@@ -146,7 +152,6 @@ def main() -> None:
         else:
             duration = args.duration or 70.0
             timing = args.timing[0] if args.timing else None  # default: the scenario's (nominal) person
-            op_kw = json.loads(args.operator)
             for r in ex.map(_sync, [(s, duration, kw, timing, op_kw) for s in range(args.seeds)]):
                 parts = [
                     f"{name}: demos {v['demonstrations_to_autonomy']}, RMS {v['rms_orientation_error_rad']:.3f} rad / "

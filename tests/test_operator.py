@@ -25,12 +25,14 @@ from progauto.trajectory import (
     MinJerkPath,
     min_jerk_fractions,
     min_jerk_profile,
+    min_jerk_via_times,
     quat_angle,
     quat_conj,
     quat_mul,
     quat_to_rotvec,
     rotvec_to_quat,
 )
+from progauto.trajectory import _spline_jerk_cost
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -141,6 +143,74 @@ def test_collinear_vias_reproduce_a_single_min_jerk_segment() -> None:
     x, xd, _ = min_jerk_profile(ts / T)
     np.testing.assert_allclose(path.pose(ts)[0], a + np.outer(x, b - a), atol=1e-9)
     np.testing.assert_allclose(path.velocity(ts)[:, :3], np.outer(xd / T, b - a), atol=1e-8)
+
+
+def _position_jerk(fractions: np.ndarray, pos: np.ndarray, T: float) -> float:
+    return _spline_jerk_cost(fractions * T, pos, np.zeros(3), np.ones(3))
+
+
+def test_least_jerk_via_times_on_a_line_are_the_single_movement() -> None:
+    # Via points on one straight rest-to-rest movement: no times can do better than the
+    # single minimum-jerk movement, whose jerk integral is 720 L^2 / T^5.
+    a, b = np.array([0.1, -0.2, 0.3]), np.array([0.6, 0.2, 0.1])
+    pos = a + np.outer([0.0, 0.15, 0.5, 0.8, 1.0], b - a)
+    T = 2.5
+    u = min_jerk_via_times(pos, duration_s=T)
+    np.testing.assert_allclose(u, min_jerk_fractions(pos), atol=1e-4)
+    L2 = float(np.sum((b - a) ** 2))
+    assert _position_jerk(u, pos, T) == pytest.approx(720.0 * L2 / T**5, rel=1e-6)
+
+
+# A via point 8 cm beside a lifted A -> B path (the modification's geometry).
+_OFF_LINE = np.array(
+    [[0.55, -0.25, 0.12], [0.539, -0.145, 0.25], [0.63, 0.0, 0.3], [0.55, 0.15, 0.28], [0.551, 0.25, 0.13]]
+)
+
+
+def test_least_jerk_via_times_are_a_local_minimum_below_the_length_rule() -> None:
+    T = 5.5
+    u = min_jerk_via_times(_OFF_LINE, duration_s=T)
+    assert u[0] == 0.0 and u[-1] == 1.0 and np.all(np.diff(u) > 0.0)
+    best = _position_jerk(u, _OFF_LINE, T)
+    assert best < 0.8 * _position_jerk(min_jerk_fractions(_OFF_LINE), _OFF_LINE, T)
+    for k in range(1, len(u) - 1):
+        for h in (-0.01, 0.01):
+            moved = u.copy()
+            moved[k] += h
+            assert _position_jerk(moved, _OFF_LINE, T) > best
+    # The start velocity and the duration enter once the movement does not start at rest.
+    u_v = min_jerk_via_times(_OFF_LINE, duration_s=T, v0=[0.0, 0.2, 0.1])
+    assert np.abs(u_v - u).max() > 1e-3
+
+
+def test_least_jerk_via_times_halve_the_swing_around_an_off_line_via() -> None:
+    # The spline through the off-line via swings to the other side of the A -> B line
+    # (x = 0.55) before and after it; with the least-jerk times the swing is halved.
+    T = 5.5
+    ts = np.linspace(0.0, T, 2001)
+
+    def swing(fr: np.ndarray) -> float:
+        return 0.55 - float(MinJerkPath(fr * T, _OFF_LINE).pose(ts)[0][:, 0].min())
+
+    length_rule, least_jerk = swing(min_jerk_fractions(_OFF_LINE)), swing(min_jerk_via_times(_OFF_LINE))
+    assert length_rule > 0.05
+    assert least_jerk < 0.55 * length_rule
+
+
+def test_least_jerk_via_times_flag_sets_the_persons_plans() -> None:
+    task = pick_and_place()
+    differ = 0.0
+    for flag in (False, True):
+        op = Operator(task, OperatorParams(least_jerk_via_times=flag), seed=4)
+        for seg in range(len(task.segments)):
+            plan = op.plan(2, seg)
+            rule = min_jerk_via_times if flag else min_jerk_fractions
+            np.testing.assert_array_equal(plan.fractions, rule(plan.positions, plan.quaternions))
+            other = min_jerk_fractions(plan.positions, plan.quaternions)
+            differ = max(differ, float(np.abs(plan.fractions - other).max()))
+    assert differ > 1e-3  # the two rules give different times on this task
+    with pytest.raises(OperatorParamError, match=r"least_jerk_via_times = 1: must be True or False"):
+        OperatorParams(least_jerk_via_times=1)  # type: ignore[arg-type]
 
 
 def test_single_axis_rotation_stays_on_the_geodesic() -> None:

@@ -147,6 +147,7 @@ from .trajectory import (
     ROT_LENGTH_SCALE_M,
     MinJerkPath,
     min_jerk_fractions,
+    min_jerk_via_times,
     quat_angle,
     quat_mul,
     rotvec_to_quat,
@@ -371,6 +372,20 @@ class OperatorParams:
     """Fastest pace (-); range [1, 10]. Nominal 1.5: pulled forward, a person at most
     goes 50 % faster than their own timing."""
 
+    least_jerk_via_times: bool = False
+    """Via times of the person's spline movements: False (nominal) spreads them by path
+    length (:func:`~progauto.trajectory.min_jerk_fractions`); True chooses the times of
+    least jerk (:func:`~progauto.trajectory.min_jerk_via_times`, Flash and Hogan's
+    via-point model, in which the via time is part of the optimum) for every plan without
+    given ``Segment.via_fractions``, for the modified segment and for the rest of it after
+    the push. No effect with ``stop_at_via``. Where a via point lies off the line (the
+    modification's, 8 cm beside the path), the length rule makes the spline swing 5-6 cm
+    to the other side before and after it, and the robot following that swing carried
+    the object into the container's wall (README, Known limits); the least-jerk times
+    halve the swing. Off by default because the README's tables were measured with the
+    length rule and, measured with this on, one seed of ten needs 7 demonstrations
+    instead of 3 (README)."""
+
     _RANGES = {
         # name: (low, low_inclusive, high, high_inclusive); a high of inf (inclusive)
         # accepts inf; None is accepted for the names in _OPTIONAL.
@@ -410,10 +425,17 @@ class OperatorParams:
     }
     _OPTIONAL = frozenset({"pace_force_N"})
 
+    _FLAGS = frozenset({"least_jerk_via_times"})
+
     def __post_init__(self) -> None:
         for f in fields(self):
             name = f.name
             value = getattr(self, name)
+            if name in self._FLAGS:
+                if not isinstance(value, (bool, np.bool_)):
+                    raise OperatorParamError(f"OperatorParams.{name} = {value!r}: must be True or False")
+                setattr(self, name, bool(value))
+                continue
             if value is None and name in self._OPTIONAL:
                 continue
             lo: Any
@@ -827,7 +849,9 @@ class Operator:
             insert_at = self._mod_insert
             pos = np.insert(pos, insert_at, mp, axis=0)
             quat = np.insert(quat, insert_at, mq, axis=0)
-        if seg.via_fractions is not None and modified:
+        if P.least_jerk_via_times and not seg.stop_at_via and (seg.via_fractions is None or modified):
+            fr = min_jerk_via_times(pos, quat)
+        elif seg.via_fractions is not None and modified:
             # Keep the given fractions for the original vias; place the new one by length.
             fr = min_jerk_fractions(pos, quat, stop_at_via=seg.stop_at_via)
         else:
@@ -878,7 +902,10 @@ class Operator:
         quat = np.vstack([np.asarray(q, dtype=float)[None, :], plan.quaternions[ins:]])
         share = _path_length(pos, quat) / max(_path_length(plan.positions, plan.quaternions), 1e-9)
         duration = max(plan.duration_s * min(share, 1.0), 0.3)
-        fr = min_jerk_fractions(pos, quat, stop_at_via=plan.stop_at_via)
+        if self.params.least_jerk_via_times and not plan.stop_at_via:
+            fr = min_jerk_via_times(pos, quat, duration_s=duration, v0=v[:3], omega0=v[3:])
+        else:
+            fr = min_jerk_fractions(pos, quat, stop_at_via=plan.stop_at_via)
         self._set_path(
             MinJerkPath(t + fr * duration, pos, quat, stop_at_via=plan.stop_at_via, v0=v[:3], omega0=v[3:])
         )

@@ -13,7 +13,9 @@ acceleration). Two variants, chosen with ``stop_at_via``:
   via points (Flash & Hogan 1985, "The coordination of arm movements: an experimentally
   confirmed mathematical model", J. Neurosci. 5(7):1688-1703, via-point case with the
   via times given). It minimises the integral of the squared jerk subject to passing the
-  via points at their times; the solution is a quintic polynomial per interval, joined
+  via points at their times (in Flash and Hogan's model the times are optimised too:
+  :func:`min_jerk_via_times`; :func:`min_jerk_fractions` is the cheaper rule by path
+  length); the solution is a quintic polynomial per interval, joined
   with continuous velocity, acceleration, jerk and snap (C4) at interior via points. The
   hand does *not* stop at via points. Through collinear via points placed on a single
   minimum-jerk profile (see :func:`min_jerk_fractions`) it reproduces that single
@@ -57,6 +59,7 @@ __all__ = [
     "MinJerkPath",
     "min_jerk_profile",
     "min_jerk_fractions",
+    "min_jerk_via_times",
     "quat_mul",
     "quat_conj",
     "rotvec_to_quat",
@@ -260,6 +263,143 @@ def _spline_knot_states(times: FloatArray, values: FloatArray, v0: FloatArray) -
     assert row == size
     x = np.linalg.solve(A, b).reshape(n + 1, 3, d)
     return x[:, 1, :], x[:, 2, :]
+
+
+def _spline_jerk_cost(times: FloatArray, values: FloatArray, v0: FloatArray, weights: FloatArray) -> float:
+    """Integral of the weighted squared jerk of the C4 quintic spline through ``values``
+    (n+1, d) at ``times``, starting with velocity ``v0`` (d,), ending at rest."""
+    vel, acc = _spline_knot_states(times, values, v0)
+    total = 0.0
+    for k in range(len(times) - 1):
+        h = float(times[k + 1] - times[k])
+        states = np.stack([values[k], vel[k], acc[k], values[k + 1], vel[k + 1], acc[k + 1]])
+        c = _hermite_matrix(h)[3:] @ states  # c3, c4, c5 per channel, (3, d)
+        a, b, e = 6.0 * c[0], 24.0 * c[1], 60.0 * c[2]  # jerk = a + b tau + e tau^2
+        integ = a * a * h + a * b * h**2 + (b * b + 2.0 * a * e) * h**3 / 3.0 + b * e * h**4 / 2.0 + e * e * h**5 / 5.0
+        total += float(np.dot(weights, integ))
+    return total
+
+
+def min_jerk_via_times(
+    positions: ArrayLike,
+    quaternions: Optional[ArrayLike] = None,
+    *,
+    duration_s: float = 1.0,
+    v0: Optional[ArrayLike] = None,
+    omega0: Optional[ArrayLike] = None,
+    rot_length_scale_m: float = ROT_LENGTH_SCALE_M,
+    max_evaluations: int = 400,
+) -> FloatArray:
+    """Via times (fractions of ``duration_s``, 0 first, 1 last) at which the minimum-jerk
+    spline through the via poses has the least jerk: Flash & Hogan's via-point model
+    (1985, Sec. "Via-point movements"), in which the time of passing a via point is
+    itself a result of the optimisation, not given.
+
+    .. math:: \\min_{t_1 < \\dots < t_{n-1}} \\int_0^T |\\dddot p|^2
+        + \\ell^2 |\\dddot \\varphi|^2 \\, dt
+
+    with :math:`p` the position, :math:`\\varphi` the rotation vector of the spline
+    (:class:`MinJerkPath`) and :math:`\\ell` = ``rot_length_scale_m`` per radian. For
+    every fixed set of times the spline is the minimum-jerk path through the vias; this
+    also chooses the times. Through via points on one straight minimum-jerk movement the
+    answer is :func:`min_jerk_fractions`' (that single movement has the least jerk of
+    all); elsewhere it spreads the time so the path does not swing out around a via
+    point placed off the line (a heuristic time by path length can make the spline
+    overshoot to the other side by centimetres). Nelder-Mead on the logarithms of the
+    interval lengths, started from :func:`min_jerk_fractions`; about 20 ms for 4
+    intervals. With zero start velocity the result does not depend on ``duration_s``.
+
+    Args:
+        positions: (n+1, 3) via positions (m).
+        quaternions: (n+1, 4) via quaternions ``[w, x, y, z]`` or None.
+        duration_s: the movement's duration (s), > 0.
+        v0, omega0: start linear (m/s) and angular (rad/s) velocity, zero by default.
+        rot_length_scale_m: metres counted per radian in the cost.
+        max_evaluations: cap on the cost evaluations.
+
+    Returns:
+        (n+1,) strictly increasing fractions from 0 to 1.
+    """
+    pos = np.asarray(positions, dtype=float)
+    start = min_jerk_fractions(pos, quaternions, rot_length_scale_m=rot_length_scale_m)
+    n = len(start) - 1
+    if n < 2:
+        return start
+    if not (duration_s > 0.0 and math.isfinite(duration_s)):
+        raise ValueError(f"duration_s must be positive and finite, got {duration_s!r}")
+    phis: FloatArray
+    if quaternions is None:
+        phis = np.zeros((n + 1, 3))
+    else:
+        q = np.array(quaternions, dtype=float)
+        for k in range(1, n + 1):
+            if np.dot(q[k], q[k - 1]) < 0.0:
+                q[k] = -q[k]
+        phis = quat_to_rotvec(quat_mul(q, quat_conj(q[0])))
+    values = np.concatenate([pos, phis], axis=1)
+    vstart = np.concatenate(
+        [np.zeros(3) if v0 is None else np.asarray(v0, dtype=float).reshape(3),
+         np.zeros(3) if omega0 is None else np.asarray(omega0, dtype=float).reshape(3)]
+    )
+    weights = np.array([1.0, 1.0, 1.0] + [rot_length_scale_m**2] * 3)
+
+    def fractions(z: FloatArray) -> FloatArray:
+        lengths = np.exp(np.concatenate([[0.0], z]))
+        u = np.concatenate([[0.0], np.cumsum(lengths)])
+        return u / u[-1]
+
+    def cost(z: FloatArray) -> float:
+        if not np.all(np.abs(z) < 8.0):  # no interval shorter than e^-8 of another
+            return math.inf
+        return _spline_jerk_cost(fractions(z) * duration_s, values, vstart, weights)
+
+    lengths0 = np.diff(start)
+    x0 = np.log(lengths0[1:] / lengths0[0])
+    best, _ = _nelder_mead(cost, x0, step=0.2, max_evaluations=max_evaluations)
+    out = fractions(best)
+    out[0], out[-1] = 0.0, 1.0
+    return out
+
+
+def _nelder_mead(
+    f: Any, x0: FloatArray, *, step: float, max_evaluations: int, tol: float = 1e-10
+) -> Tuple[FloatArray, float]:
+    """Minimise ``f`` from ``x0`` (standard Nelder-Mead: reflection 1, expansion 2,
+    contraction 1/2, shrink 1/2); stops at ``max_evaluations`` or when the simplex's cost
+    spread falls below ``tol`` times the best cost."""
+    d = len(x0)
+    simplex = [np.asarray(x0, dtype=float)] + [x0 + step * np.eye(d)[i] for i in range(d)]
+    costs = [f(x) for x in simplex]
+    evals = d + 1
+    while evals < max_evaluations:
+        order = np.argsort(costs)
+        simplex = [simplex[i] for i in order]
+        costs = [costs[i] for i in order]
+        if costs[-1] - costs[0] <= tol * abs(costs[0]):
+            break
+        centroid = np.mean(simplex[:-1], axis=0)
+        xr = centroid + (centroid - simplex[-1])
+        fr = f(xr)
+        evals += 1
+        if fr < costs[0]:
+            xe = centroid + 2.0 * (centroid - simplex[-1])
+            fe = f(xe)
+            evals += 1
+            simplex[-1], costs[-1] = (xe, fe) if fe < fr else (xr, fr)
+        elif fr < costs[-2]:
+            simplex[-1], costs[-1] = xr, fr
+        else:
+            xc = centroid + 0.5 * (simplex[-1] - centroid)
+            fc = f(xc)
+            evals += 1
+            if fc < costs[-1]:
+                simplex[-1], costs[-1] = xc, fc
+            else:
+                simplex = [simplex[0]] + [simplex[0] + 0.5 * (x - simplex[0]) for x in simplex[1:]]
+                costs = [costs[0]] + [f(x) for x in simplex[1:]]
+                evals += d
+    i = int(np.argmin(costs))
+    return simplex[i], costs[i]
 
 
 def _jl_terms(th: FloatArray) -> Tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
