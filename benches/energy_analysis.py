@@ -4,6 +4,7 @@ Usage::
 
     python benches/energy_analysis.py sync-comparison --seed 0 [--variant position-only]
     python benches/energy_analysis.py pick-and-place --seed 3 [--no-fixtures] [--duration 90]
+    python benches/energy_analysis.py modification --seed 2 [--duration 150] [--operator '{"least_jerk_via_times": true}']
 
 Prints ``energy_balance_max_J`` as DESIGN.md defines it (per step
 ``r_k = V_(k+1) - V_k - v~_k^T F_ext,k dt + (1 - 1/mu_c) v~_k^T D_k v~_k dt``, the sum of
@@ -15,7 +16,11 @@ the positive r_k), then the same sum with
   ``(v~_k + v~_(k+1)) / 2`` instead of ``v~_k`` (a second-order quadrature of the same
   integral: what changes is discretisation of the balance, not of the controller);
 * the positive residuals summed over 100 ms and 1 s blocks (a per-step jitter cancels
-  in blocks, a systematic residual does not).
+  in blocks, a systematic residual does not);
+* the metric's sum split between the steps at which the object in the gripper touches
+  something (MuJoCo contacts of the held object at step k or k + 1: the container's
+  wall, the feeder) and the rest (``Plant`` in ``progauto.sim`` replaced by a subclass
+  that records it; the loop is otherwise unchanged).
 
 Diagnostics only: the metric of ``metrics.json`` stays the one DESIGN.md defines.
 """
@@ -28,17 +33,47 @@ import numpy as np
 
 
 def main() -> None:
+    import json
+    from dataclasses import replace
+
+    import progauto.sim as sim_mod
     from progauto import scenarios
     from progauto.metrics import energy_residuals
+    from progauto.operator import OperatorParams
+
+    touching: list[bool] = []
+
+    class ContactPlant(sim_mod.Plant):  # type: ignore[misc, name-defined]
+        """Records, before each step, whether the held object has a contact."""
+
+        def _step_trusted(self, tau: np.ndarray, wrench: np.ndarray | None) -> None:
+            d, m = self.data, self.model
+            held = self.held_object
+            hit = False
+            if held is not None:
+                for i in range(d.ncon):
+                    c = d.contact[i]
+                    if held in (m.body(m.geom_bodyid[c.geom1]).name, m.body(m.geom_bodyid[c.geom2]).name):
+                        hit = True
+                        break
+            touching.append(hit)
+            super()._step_trusted(tau, wrench)
+
+    sim_mod.Plant = ContactPlant  # type: ignore[misc]
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("scenario", choices=["pick-and-place", "sync-comparison"])
+    ap.add_argument("scenario", choices=["pick-and-place", "sync-comparison", "modification"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--duration", type=float, default=None, help="s (default 90 or 70 by scenario)")
     ap.add_argument("--variant", default="position+orientation", choices=["position+orientation", "position-only"])
     ap.add_argument("--no-fixtures", action="store_true")
+    ap.add_argument("--operator", default="{}", help="modification: OperatorParams overrides as JSON")
     args = ap.parse_args()
-    if args.scenario == "pick-and-place":
+    if args.scenario == "modification":
+        op = replace(OperatorParams(), **{"timing_std": 0.0, **json.loads(args.operator)})
+        _, res = scenarios.run_modification(seed=args.seed, duration_s=args.duration or 150.0, operator=op)
+        label = f"modification, seed {args.seed}, operator {args.operator}"
+    elif args.scenario == "pick-and-place":
         _, res = scenarios.run_pick_and_place(fixtures=not args.no_fixtures, seed=args.seed, duration_s=args.duration or 90.0)
         label = f"pick-and-place, fixtures={not args.no_fixtures}, seed {args.seed}"
     else:
@@ -63,6 +98,14 @@ def main() -> None:
     print(f"  + supply at the step's mean relative twist       {pos(r_mid):.4f} J")
     print(f"  the last, over 100 ms / 1 s blocks               {pos(r_mid, 100):.4f} / {pos(r_mid, 1000):.4f} J")
     print(f"  net (signed) sum of the last                     {float(r_mid[keep].sum()):.4f} J")
+    # touching[k]: before the plant integrates step k; r_k spans the state after step k too.
+    hit = np.array(touching[: n + 1], dtype=bool)
+    if len(hit) == n + 1:
+        near = hit[:n] | hit[1:]
+        print(
+            f"  the first, at steps with the held object in contact {pos(np.where(near, r, 0.0)):.4f} J"
+            f" ({int(near.sum())} steps), at the others {pos(np.where(near, 0.0, r)):.4f} J"
+        )
 
 
 if __name__ == "__main__":
