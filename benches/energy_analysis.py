@@ -18,9 +18,11 @@ the positive r_k), then the same sum with
 * the positive residuals summed over 100 ms and 1 s blocks (a per-step jitter cancels
   in blocks, a systematic residual does not);
 * the metric's sum split between the steps at which the object in the gripper touches
-  something (MuJoCo contacts of the held object at step k or k + 1: the container's
-  wall, the feeder) and the rest (``Plant`` in ``progauto.sim`` replaced by a subclass
-  that records it; the loop is otherwise unchanged).
+  something (MuJoCo contacts of the held object at step k or k + 1), by what it
+  touches (the geom's name, else its body's: the container's walls are its unnamed
+  geoms, "container"; its floor "container_floor"), and the rest (``Plant`` in
+  ``progauto.sim`` replaced by a subclass that records it; the loop is otherwise
+  unchanged; only for scenarios of one simulation, not the sync comparison's two).
 
 Diagnostics only: the metric of ``metrics.json`` stays the one DESIGN.md defines.
 """
@@ -41,22 +43,28 @@ def main() -> None:
     from progauto.metrics import energy_residuals
     from progauto.operator import OperatorParams
 
-    touching: list[bool] = []
+    # Per simulation (one Plant each), per step: what the held object touches.
+    runs: list[list[frozenset[str]]] = []
 
     class ContactPlant(sim_mod.Plant):  # type: ignore[misc, name-defined]
-        """Records, before each step, whether the held object has a contact."""
+        """Records, before each step, what the held object is in contact with."""
+
+        def __init__(self, *a: object, **k: object) -> None:
+            super().__init__(*a, **k)
+            self._touching: list[frozenset[str]] = []
+            runs.append(self._touching)
 
         def _step_trusted(self, tau: np.ndarray, wrench: np.ndarray | None) -> None:
             d, m = self.data, self.model
             held = self.held_object
-            hit = False
+            hit: set[str] = set()
             if held is not None:
                 for i in range(d.ncon):
                     c = d.contact[i]
-                    if held in (m.body(m.geom_bodyid[c.geom1]).name, m.body(m.geom_bodyid[c.geom2]).name):
-                        hit = True
-                        break
-            touching.append(hit)
+                    for g, other in ((c.geom1, c.geom2), (c.geom2, c.geom1)):
+                        if m.body(m.geom_bodyid[g]).name == held:
+                            hit.add(m.geom(other).name or m.body(m.geom_bodyid[other]).name)
+            self._touching.append(frozenset(hit))
             super()._step_trusted(tau, wrench)
 
     sim_mod.Plant = ContactPlant  # type: ignore[misc]
@@ -98,14 +106,18 @@ def main() -> None:
     print(f"  + supply at the step's mean relative twist       {pos(r_mid):.4f} J")
     print(f"  the last, over 100 ms / 1 s blocks               {pos(r_mid, 100):.4f} / {pos(r_mid, 1000):.4f} J")
     print(f"  net (signed) sum of the last                     {float(r_mid[keep].sum()):.4f} J")
-    # touching[k]: before the plant integrates step k; r_k spans the state after step k too.
-    hit = np.array(touching[: n + 1], dtype=bool)
-    if len(hit) == n + 1:
-        near = hit[:n] | hit[1:]
+    if len(runs) == 1 and len(runs[0]) >= n + 1:
+        # touching[k]: before the plant integrates step k; r_k spans the state after it too.
+        touching = runs[0][: n + 1]
+        near_sets = [touching[k] | touching[k + 1] for k in range(n)]
+        near = np.array([bool(x) for x in near_sets])
         print(
             f"  the first, at steps with the held object in contact {pos(np.where(near, r, 0.0)):.4f} J"
-            f" ({int(near.sum())} steps), at the others {pos(np.where(near, 0.0, r)):.4f} J"
+            f" ({int((near & keep).sum())} kept steps), at the others {pos(np.where(near, 0.0, r)):.4f} J"
         )
+        for name in sorted(set().union(*near_sets)):
+            on = np.array([name in x for x in near_sets])
+            print(f"    in contact with {name}: {pos(np.where(on, r, 0.0)):.4f} J ({int((on & keep).sum())} kept steps)")
 
 
 if __name__ == "__main__":

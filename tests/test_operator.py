@@ -197,6 +197,50 @@ def test_least_jerk_via_times_halve_the_swing_around_an_off_line_via() -> None:
     assert least_jerk < 0.55 * length_rule
 
 
+def test_least_jerk_via_times_count_the_rotation() -> None:
+    # The tool stays put and turns about z, with the middle orientation off the geodesic:
+    # only the rotation channels carry jerk, so the least-jerk times must see them.
+    T = 3.0
+    angles = [[0.0, 0.0, 0.0], [0.6, 0.0, 0.3], [0.0, 0.0, 0.6], [0.0, 0.0, 1.2]]
+    quat = rotvec_to_quat(np.array(angles))
+    pos = np.tile([0.5, 0.0, 0.4], (4, 1))
+    phis = quat_to_rotvec(quat_mul(quat, quat_conj(quat[0])))
+    w = np.array([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
+
+    def cost(fr: np.ndarray) -> float:
+        return _spline_jerk_cost(fr * T, np.concatenate([pos, phis], axis=1), np.zeros(6), w)
+
+    u = min_jerk_via_times(pos, quat, duration_s=T)
+    best = cost(u)
+    assert best < 0.95 * cost(min_jerk_fractions(pos, quat))
+    for k in (1, 2):
+        for h in (-0.01, 0.01):
+            moved = u.copy()
+            moved[k] += h
+            assert cost(moved) > best
+
+
+def test_least_jerk_via_times_flag_sets_the_modified_plan_and_the_rest_after_a_push() -> None:
+    task = pick_and_place()
+    mod = Modification(segment=0, from_cycle=1, via_point=(np.array([0.5, 0.0, 0.6]), QUP), grab_after_s=0.5)
+    op = Operator(task, OperatorParams(least_jerk_via_times=True, **QUIET), seed=3, modification=mod)
+    plan = op.plan(1, 0)
+    assert plan.modified and plan.insert_at is not None
+    np.testing.assert_array_equal(plan.fractions, min_jerk_via_times(plan.positions, plan.quaternions))
+    # After the push: from the robot's pose and velocity through the new via point.
+    op._cycle, op._segment = 1, 0
+    p, q = np.array([0.45, -0.15, 0.45]), QA
+    v = np.array([0.0, 0.15, 0.1, 0.0, 0.0, 0.2])
+    t = 7.0
+    op._start_modified_rest(t, p, q, v)
+    pos = np.vstack([p[None, :], plan.positions[plan.insert_at :]])
+    quat = np.vstack([q[None, :], plan.quaternions[plan.insert_at :]])
+    times = op.path.times - t
+    expected = min_jerk_via_times(pos, quat, duration_s=float(times[-1]), v0=v[:3], omega0=v[3:])
+    np.testing.assert_allclose(times / times[-1], expected, rtol=0, atol=1e-12)
+    assert np.abs(expected - min_jerk_via_times(pos, quat, duration_s=float(times[-1]))).max() > 1e-3
+
+
 def test_least_jerk_via_times_flag_sets_the_persons_plans() -> None:
     task = pick_and_place()
     differ = 0.0

@@ -379,12 +379,13 @@ class OperatorParams:
     via-point model, in which the via time is part of the optimum) for every plan without
     given ``Segment.via_fractions``, for the modified segment and for the rest of it after
     the push. No effect with ``stop_at_via``. Where a via point lies off the line (the
-    modification's, 8 cm beside the path), the length rule makes the spline swing 5-6 cm
-    to the other side before and after it, and the robot following that swing carried
-    the object into the container's wall (README, Known limits); the least-jerk times
-    halve the swing. Off by default because the README's tables were measured with the
-    length rule and, measured with this on, one seed of ten needs 7 demonstrations
-    instead of 3 (README)."""
+    modification's, 8 cm beside the path), the length rule makes the spline swing to the
+    other side of the line, 6 cm before the via point and 4.5 cm after it, and the robot
+    following that swing carried the object into the container's wall (README, Known
+    limits); the least-jerk times halve the swing. Off by default: measured with it on,
+    the main tables get worse (with fixtures one seed of ten needs 7 demonstrations
+    instead of 3 or 4; without fixtures autonomy on 7 and 1 of 10 seeds instead of 10
+    and 9), while after a modification autonomy returns sooner (README)."""
 
     _RANGES = {
         # name: (low, low_inclusive, high, high_inclusive); a high of inf (inclusive)

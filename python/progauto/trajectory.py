@@ -306,8 +306,11 @@ def min_jerk_via_times(
     all); elsewhere it spreads the time so the path does not swing out around a via
     point placed off the line (a heuristic time by path length can make the spline
     overshoot to the other side by centimetres). Nelder-Mead on the logarithms of the
-    interval lengths, started from :func:`min_jerk_fractions`; about 20 ms for 4
-    intervals. With zero start velocity the result does not depend on ``duration_s``.
+    interval lengths relative to the first, started from :func:`min_jerk_fractions`,
+    every interval kept at 1 % of the duration or more (as there: repeated via points
+    still get some time); about 100-150 cost evaluations, 0.05-0.1 s for 4 intervals on
+    the 2-core VM of BENCHMARKS.md (the operator pays it once per plan). With zero start
+    velocity the result does not depend on ``duration_s``.
 
     Args:
         positions: (n+1, 3) via positions (m).
@@ -332,6 +335,7 @@ def min_jerk_via_times(
         phis = np.zeros((n + 1, 3))
     else:
         q = np.array(quaternions, dtype=float)
+        q = q / np.linalg.norm(q, axis=1, keepdims=True)
         for k in range(1, n + 1):
             if np.dot(q[k], q[k - 1]) < 0.0:
                 q[k] = -q[k]
@@ -348,10 +352,15 @@ def min_jerk_via_times(
         u = np.concatenate([[0.0], np.cumsum(lengths)])
         return u / u[-1]
 
+    floor = 0.01 * (1.0 - 1e-9)  # min_jerk_fractions' floor, with rounding room at the start
+
     def cost(z: FloatArray) -> float:
-        if not np.all(np.abs(z) < 8.0):  # no interval shorter than e^-8 of another
+        if not np.all(np.abs(z) < 50.0):
             return math.inf
-        return _spline_jerk_cost(fractions(z) * duration_s, values, vstart, weights)
+        u = fractions(z)
+        if not float(np.min(np.diff(u))) >= floor:  # every interval >= 1 % of the duration
+            return math.inf
+        return _spline_jerk_cost(u * duration_s, values, vstart, weights)
 
     lengths0 = np.diff(start)
     x0 = np.log(lengths0[1:] / lengths0[0])
@@ -365,8 +374,8 @@ def _nelder_mead(
     f: Any, x0: FloatArray, *, step: float, max_evaluations: int, tol: float = 1e-10
 ) -> Tuple[FloatArray, float]:
     """Minimise ``f`` from ``x0`` (standard Nelder-Mead: reflection 1, expansion 2,
-    contraction 1/2, shrink 1/2); stops at ``max_evaluations`` or when the simplex's cost
-    spread falls below ``tol`` times the best cost."""
+    outside and inside contraction 1/2, shrink 1/2); stops at ``max_evaluations`` or when
+    the simplex's cost spread falls below ``tol`` times the best cost."""
     d = len(x0)
     simplex = [np.asarray(x0, dtype=float)] + [x0 + step * np.eye(d)[i] for i in range(d)]
     costs = [f(x) for x in simplex]
@@ -389,10 +398,12 @@ def _nelder_mead(
         elif fr < costs[-2]:
             simplex[-1], costs[-1] = xr, fr
         else:
-            xc = centroid + 0.5 * (simplex[-1] - centroid)
+            outside = fr < costs[-1]
+            # Outside contraction toward the reflected point, else inside.
+            xc = centroid + 0.5 * ((xr if outside else simplex[-1]) - centroid)
             fc = f(xc)
             evals += 1
-            if fc < costs[-1]:
+            if fc < (fr if outside else costs[-1]):
                 simplex[-1], costs[-1] = xc, fc
             else:
                 simplex = [simplex[0]] + [simplex[0] + 0.5 * (x - simplex[0]) for x in simplex[1:]]
