@@ -197,6 +197,21 @@ def test_cli_operator_parameter_out_of_range() -> None:
     assert "hand_stiffness" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_cli_modification_keeps_its_practised_person_with_other_operator_options() -> None:
+    from dataclasses import replace
+
+    from progauto.cli import _practised_operator, build_parser
+    from progauto.operator import OperatorParams
+
+    def op(*extra: str) -> OperatorParams:
+        return _practised_operator(build_parser().parse_args(["run", "modification", *extra]))
+
+    assert op() == replace(OperatorParams(), timing_std=0.0)
+    assert op("--hand-stiffness", "300") == replace(OperatorParams(), timing_std=0.0, hand_stiffness_N_per_m=300.0)
+    assert op("--least-jerk-via-times").least_jerk_via_times and op("--least-jerk-via-times").timing_std == 0.0
+    assert op("--timing-std", "0.05").timing_std == 0.05
+
+
 def test_segment_duration_sets_the_persons_pace() -> None:
     """run_pick_and_place(segment_duration_s=...) (``--segment-duration``): the same
     person (seed) cues the end of the first segment later by about the added second

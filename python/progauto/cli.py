@@ -11,8 +11,9 @@
 Every run accepts ``--seed``, ``--out DIR``, ``--robot PATH`` (any MJCF arm with a site
 named by ``--ee-site``), ``--duration`` and the operator's parameters
 (``--hand-stiffness``, ``--hand-damping``, ``--hand-rot-stiffness``, ``--yield-time``,
-``--via-noise``, ``--timing-std``); pick-and-place and demo also ``--segment-duration``
-(the person's pace). Each writes ``metrics.json``, ``log.npz`` and ``figure.png``.
+``--via-noise``, ``--timing-std``; not the sweep: ``--least-jerk-via-times``);
+pick-and-place and demo also ``--segment-duration`` (the person's pace). The demo and the modification keep
+their practised person (timing variation 0) unless ``--timing-std`` is given. Each writes ``metrics.json``, ``log.npz`` and ``figure.png``.
 """
 
 from __future__ import annotations
@@ -44,7 +45,17 @@ def _operator(args: argparse.Namespace) -> Any:
         changes["via_noise_m"] = args.via_noise
     if args.timing_std is not None:
         changes["timing_std"] = args.timing_std
+    if getattr(args, "least_jerk_via_times", False):
+        changes["least_jerk_via_times"] = True
     return replace(op, **changes) if changes else op
+
+
+def _practised_operator(args: argparse.Namespace) -> Any:
+    """The operator of the demo and the modification: a practised person (timing
+    variation 0, as ``scenarios.run_modification`` defaults to) unless ``--timing-std``
+    is given; the other operator options apply either way."""
+    op = _operator(args)
+    return op if args.timing_std is not None else replace(op, timing_std=0.0)
 
 
 def _common(p: argparse.ArgumentParser, *, duration: float) -> None:
@@ -143,7 +154,7 @@ def _run(args: argparse.Namespace) -> int:
         print(_summary(m))
     elif name == "modification":
         m, res = scenarios.run_modification(
-            seed=args.seed, duration_s=args.duration, operator=None if op == _operator_default() else op, robot=robot, progress=progress
+            seed=args.seed, duration_s=args.duration, operator=_practised_operator(args), robot=robot, progress=progress
         )
         scenarios.write_run(res, m, out, figure=not args.no_figure, title="modification")
         print(f"modification (seed {args.seed}) -> {out}")
@@ -173,11 +184,9 @@ def _demo(args: argparse.Namespace) -> int:
     from .figures import plot_comparison
 
     robot = _check_robot(args)
-    op = _operator(args)
-    if args.timing_std is None:
-        # The demo's person repeats their timing (a practised operator); the nominal one,
-        # with 5 % variation, takes longer (README, Results).
-        op = replace(op, timing_std=0.0)
+    # The demo's person repeats their timing (a practised operator); the nominal one,
+    # with 5 % variation, takes longer (README, Results).
+    op = _practised_operator(args)
     out: Path = args.out or Path("runs") / "demo"
     out.mkdir(parents=True, exist_ok=True)
     results = {}
@@ -241,22 +250,34 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _via_timing(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--least-jerk-via-times",
+        action="store_true",
+        help="the operator passes via points at the times of least jerk (OperatorParams.least_jerk_via_times; default: by path length)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="progauto", description="Progressive automation in simulation (MuJoCo + Pinocchio + progauto core).")
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="pick-and-place with and without fixtures, side by side (a practised operator: --timing-std 0 unless given)")
     _common(d, duration=90.0)
     _segment_duration(d)
+    _via_timing(d)
     r = sub.add_parser("run", help="one scenario")
     rs = r.add_subparsers(dest="scenario", required=True)
     pp = rs.add_parser("pick-and-place", help="Fig. 5 (Fig. 7 with --no-fixtures)")
     _common(pp, duration=70.0)
     _segment_duration(pp)
+    _via_timing(pp)
     pp.add_argument("--no-fixtures", action="store_true", help="switch the virtual fixtures off (Fig. 7)")
     mo = rs.add_parser("modification", help="Fig. 6: a push during autonomy modifies a segment")
     _common(mo, duration=150.0)
+    _via_timing(mo)
     sy = rs.add_parser("sync-comparison", help="Fig. 8: position+orientation vs position-only synchronisation")
     _common(sy, duration=70.0)
+    _via_timing(sy)
     sw = sub.add_parser("sweep", help="seeds x hand stiffness x yield time (writes results.json and a table)")
     _common(sw, duration=70.0)
     sw.add_argument("--seeds", type=int, default=10, help="operator seeds per point (default 10)")
