@@ -497,3 +497,28 @@ def test_the_passivity_observer_pays_the_residual_where_the_sensor_sees_every_wr
     assert 0.8 * off["energy_balance_max_J"] < on["observer_debit_J"] < 1.25 * off["energy_balance_max_J"]
     assert abs(on["rms_orientation_error_rad"] - off["rms_orientation_error_rad"]) < 1e-12
     assert on["energy_balance_with_unmodelled_J"] > 1e-4
+
+
+def test_modification_with_the_least_jerk_person_returns_within_the_energy_bound() -> None:
+    """With the person's via times of least jerk (`OperatorParams.least_jerk_via_times`,
+    README Known limits), seed 2, the seed that never returns with the default person
+    (its object lands on the container's wall in every later pass), returns to autonomy
+    after the push and keeps every bound: measured 134.6 s, 0.0014 J, 7.4 N / 0.59 N m,
+    re-fit 2.2 mm (`python benches/param_study.py modification '{}' --seeds 5 --duration
+    250 --operator '{"least_jerk_via_times": true}'`: seeds 1-4 return at 134.6-149.0 s
+    within 0.0014-0.0051 J). Stated regime: on this seed the push no longer penetrates
+    the fixture (its largest zeta 0.52), so the penetration test above is not asserted
+    here; seed 0 with this person reaches autonomy only at 116 s and is never pushed."""
+    from dataclasses import replace
+
+    from progauto.operator import OperatorParams
+
+    op = replace(OperatorParams(), timing_std=0.0, least_jerk_via_times=True)
+    m, res = scenarios.run_modification(seed=2, duration_s=140.0, operator=op)
+    t = res.log.time[: len(res.log)]
+    entered = t[np.flatnonzero(res.log["autonomy_entered"] > 0.5)]
+    assert m["push_start_s"] is not None and m["kappa_below_half_after_s"] <= 0.5
+    assert len(entered) == 2 and entered[1] > m["push_start_s"], entered
+    assert m["relearned_path_max_deviation_m"] <= 0.005
+    assert m["energy_balance_max_J"] <= 0.01
+    assert m["peak_feedforward_N"] < 20.0 and m["peak_feedforward_Nm"] < 2.0
