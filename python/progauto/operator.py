@@ -383,9 +383,10 @@ class OperatorParams:
     other side of the line, 6 cm before the via point and 4.5 cm after it, and the robot
     following that swing carried the object into the container's wall (README, Known
     limits); the least-jerk times halve the swing. Off by default: measured with it on,
-    the main tables get worse (with fixtures one seed of ten needs 7 demonstrations
-    instead of 3 or 4; without fixtures autonomy on 7 and 1 of 10 seeds instead of 10
-    and 9), while after a modification autonomy returns sooner (README)."""
+    the main tables get worse (with fixtures seed 0 needs 7 demonstrations instead of 3,
+    and the practised person's seed 9 needs 5; without fixtures autonomy on 7 and 1 of
+    10 seeds instead of 10 and 9), while after a modification autonomy returns sooner
+    (README)."""
 
     _RANGES = {
         # name: (low, low_inclusive, high, high_inclusive); a high of inf (inclusive)
