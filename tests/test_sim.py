@@ -468,9 +468,7 @@ def test_the_energy_residual_off_the_reference_is_first_order_in_the_control_per
     already gives 0.61, over the bound of 0.56. Measured, seed 0, 25 s:
     0.00303 J at 1 ms, 0.00152 J at 0.5 ms (ratio 0.50); over 70 s and 2, 1, 0.5,
     0.25 ms the residual is 21.4 J/s * dt + 0.0001 J (`python
-    benches/energy_convergence.py sync-comparison --variant position-only`). The
-    residual without the gripper's wrench shrinks less (0.61: that wrench does not
-    vanish with dt), which this test would catch."""
+    benches/energy_convergence.py sync-comparison --variant position-only`)."""
     sums = [_position_only_run(seed=0, duration_s=25.0, dt=dt)["energy_balance_with_unmodelled_J"] for dt in (1e-3, 5e-4)]
     assert sums[0] > 1e-3, sums  # there is a residual to measure
     assert 0.44 < sums[1] / sums[0] < 0.56, sums

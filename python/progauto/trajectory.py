@@ -265,6 +265,14 @@ def _spline_knot_states(times: FloatArray, values: FloatArray, v0: FloatArray) -
     return x[:, 1, :], x[:, 2, :]
 
 
+def _via_rotvecs(quat: FloatArray) -> FloatArray:
+    """The spline's rotation channels: the rotation vector of each unit via quaternion
+    relative to the first, ``Q_k = exp(phi_k) Q_0`` (``quat_to_rotvec`` picks the w >= 0
+    branch, so the vias' signs do not matter)."""
+    out: FloatArray = quat_to_rotvec(quat_mul(quat, quat_conj(quat[0])))
+    return out
+
+
 def _spline_jerk_cost(times: FloatArray, values: FloatArray, v0: FloatArray, weights: FloatArray) -> float:
     """Integral of the weighted squared jerk of the C4 quintic spline through ``values``
     (n+1, d) at ``times``, starting with velocity ``v0`` (d,), ending at rest."""
@@ -335,11 +343,7 @@ def min_jerk_via_times(
         phis = np.zeros((n + 1, 3))
     else:
         q = np.array(quaternions, dtype=float)
-        q = q / np.linalg.norm(q, axis=1, keepdims=True)
-        for k in range(1, n + 1):
-            if np.dot(q[k], q[k - 1]) < 0.0:
-                q[k] = -q[k]
-        phis = quat_to_rotvec(quat_mul(q, quat_conj(q[0])))
+        phis = _via_rotvecs(q / np.linalg.norm(q, axis=1, keepdims=True))
     values = np.concatenate([pos, phis], axis=1)
     vstart = np.concatenate(
         [np.zeros(3) if v0 is None else np.asarray(v0, dtype=float).reshape(3),
@@ -500,7 +504,7 @@ class MinJerkPath:
             # w >= 0 branch and sign-continuous vias, exp(rel)*Q_k == Q_(k+1) exactly.
         else:
             bases = np.tile(quat[0], (n, 1))
-            phis = quat_to_rotvec(quat_mul(quat, quat_conj(quat[0])))
+            phis = _via_rotvecs(quat)
             ang = np.linalg.norm(phis, axis=1)
             if np.any(ang > _MAX_CHART_ANGLE):
                 k = int(np.argmax(ang))
