@@ -13,6 +13,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from progauto import _core
 from progauto.dynamics import Dynamics
 from progauto.robot import (
     ARM6_XML,
@@ -27,10 +28,21 @@ MODELS = {"lwr4plus_scene": SCENE_XML, "lwr4plus": LWR4PLUS_XML, "arm6": ARM6_XM
 TOL = 1e-9
 
 
-@pytest.fixture(scope="module", params=list(MODELS))
+@pytest.fixture(scope="module", params=[(m, nat) for m in MODELS for nat in ("native", "python")], ids=lambda p: f"{p[0]}-{p[1]}")
 def model_pair(request):
-    spec = load_robot(MODELS[request.param])
-    return spec, Dynamics(spec)
+    """Each model with each of the two paths: Pinocchio's C++ algorithms in one call
+    (native) and its Python bindings."""
+    name, path = request.param
+    spec = load_robot(MODELS[name])
+    dyn = Dynamics(spec, native=(path == "native"))
+    assert dyn.native == (path == "native")
+    return spec, dyn
+
+
+def rotation_of(quat: np.ndarray) -> np.ndarray:
+    mat = np.zeros(9)
+    mujoco.mju_quat2Mat(mat, quat)
+    return mat.reshape(3, 3)
 
 
 def random_configurations(spec: RobotSpec, count: int, seed: int) -> np.ndarray:
@@ -88,8 +100,7 @@ def test_pinocchio_and_mujoco_agree_on_fk_inertia_gravity_jacobian(model_pair):
         t = dyn.compute(q, zero)
         ref = mj.at(q, zero)
         np.testing.assert_allclose(t.p, ref["p"], rtol=0, atol=TOL)
-        rot = dyn.data.oMf[dyn.frame_id].rotation
-        np.testing.assert_allclose(rot, ref["R"], rtol=0, atol=TOL)
+        np.testing.assert_allclose(rotation_of(t.quat), ref["R"], rtol=0, atol=TOL)
         assert quat_distance(t.quat, ref["quat"]) < TOL
         assert abs(np.linalg.norm(t.quat) - 1.0) < 1e-12
         np.testing.assert_allclose(t.M, ref["M"], rtol=0, atol=TOL)
@@ -131,9 +142,10 @@ def test_jdot_matches_finite_differences_of_j(model_pair):
 
 
 def test_compute_reuses_its_arrays_and_symmetrises_m(model_pair):
-    """M, C, g, p and quat are the same arrays on every call (M, C, g are Pinocchio's own
-    storage), overwritten in place; J and J_dot are Pinocchio's fresh arrays. M is
-    symmetrised in place (crba fills its upper triangle only)."""
+    """M, C, g, p and quat are the same arrays on every call, overwritten in place (on the
+    Python path M, C, g are Pinocchio's own storage and J, J_dot its fresh arrays; on the
+    native path all seven are the native object's). M is symmetric (crba fills its upper
+    triangle only; mirrored in place)."""
     spec, dyn = model_pair
     q = np.array(spec.home_q)
     first = dyn.compute(q, np.zeros(spec.n_arm))
@@ -143,14 +155,119 @@ def test_compute_reuses_its_arrays_and_symmetrises_m(model_pair):
     second = dyn.compute(q + 0.1, np.ones(spec.n_arm))
     for a, b in zip(kept, [second.M, second.C, second.g, second.p, second.quat], strict=True):
         assert a is b
-    assert second.M is dyn.data.M or np.shares_memory(second.M, dyn.data.M)
+    if not dyn.native:
+        assert second.M is dyn.data.M or np.shares_memory(second.M, dyn.data.M)
+        assert second.J is not first.J and second.Jdot is not first.Jdot
+    else:
+        assert second.J is first.J and second.Jdot is first.Jdot
     # Overwritten in place: the first call's arrays now hold the second call's values.
     for a, b in zip(kept, before, strict=True):
         assert not np.array_equal(a, b)
     assert not np.array_equal(second.J, j_before)
-    assert second.J is not first.J and second.Jdot is not first.Jdot
     np.testing.assert_array_equal(second.M, second.M.T)
     assert np.all(np.linalg.eigvalsh(second.M) > 0)
+
+
+# ------------------------------------------------------------------ the native path
+
+
+def test_this_build_has_the_native_dynamics_path():
+    """The package's build requirements bring Pinocchio's and Eigen's headers, so a build
+    by `pip install .` has the native path; without them build.rs leaves it out with a
+    warning and this fails (the loop would run about 30 us a step slower)."""
+    assert _core.NATIVE_DYNAMICS, "progauto._core was built without the native dynamics path"
+    assert Dynamics().native
+
+
+@pytest.mark.parametrize("name", list(MODELS))
+def test_native_and_python_paths_agree_to_rounding(name):
+    """The same Pinocchio algorithms on the same model: every term within 1e-13 (relative
+    to its size) at 100 random states, and the quaternion's sign chosen alike along them."""
+    spec = load_robot(MODELS[name])
+    nat, py = Dynamics(spec, native=True), Dynamics(spec, native=False)
+    rng = np.random.default_rng(11)
+    for q in random_configurations(spec, 100, seed=12):
+        qd = rng.uniform(-2.0, 2.0, spec.n_arm)
+        a, b = nat.compute(q, qd), py.compute(q, qd)
+        for field in a._fields:
+            x, y = getattr(a, field), getattr(b, field)
+            scale = max(1.0, float(np.max(np.abs(y))))
+            assert float(np.max(np.abs(x - y))) <= 1e-13 * scale, field
+
+
+def test_the_native_path_reproduces_a_closed_loop_run_bit_for_bit(monkeypatch):
+    """On the shipped scene the two paths give the same numbers to the last bit, so a
+    closed-loop run is the same with either (every result in the README holds for both)."""
+    from progauto import sim
+    from progauto.scenarios import run_pick_and_place
+
+    logs = {}
+    for native in (True, False):
+
+        class Pinned(Dynamics):
+            def __init__(self, *args, **kwargs):
+                super().__init__(*args, native=native, **kwargs)
+
+        monkeypatch.setattr(sim, "Dynamics", Pinned)
+        _, res = run_pick_and_place(seed=1, duration_s=3.0)
+        logs[native] = (res.log.rows[: len(res.log)].copy(), res.joint_torque.copy())
+    np.testing.assert_array_equal(logs[True][0], logs[False][0])
+    np.testing.assert_array_equal(logs[True][1], logs[False][1])
+
+
+def test_native_path_missing_falls_back_or_raises(monkeypatch):
+    monkeypatch.setattr(_core, "NATIVE_DYNAMICS", False)
+    dyn = Dynamics()
+    assert not dyn.native and "no native dynamics path" in dyn.native_unavailable
+    with pytest.raises(RobotModelError, match="native dynamics path is not available"):
+        Dynamics(native=True)
+
+
+def test_native_path_that_disagrees_warns_and_falls_back(monkeypatch):
+    """A native model that is not the Python model (armature doubled) is caught by the
+    construction check: a warning and the Python path, or an error with native=True."""
+    original = Dynamics._build_native
+
+    def wrong(self):
+        saved = self.model.armature.copy()
+        self.model.armature = 2.0 * saved
+        try:
+            return original(self)
+        finally:
+            self.model.armature = saved
+
+    monkeypatch.setattr(Dynamics, "_build_native", wrong)
+    with pytest.warns(RuntimeWarning, match="disagrees with Pinocchio's Python bindings on M"):
+        dyn = Dynamics()
+    assert not dyn.native
+    with pytest.raises(RobotModelError, match="disagrees"):
+        Dynamics(native=True)
+
+
+def test_native_terms_reject_bad_input():
+    from progauto.errors import InvalidArgumentError, NonFiniteError, ShapeError
+
+    dyn = Dynamics(native=True)
+    n = dyn.n
+    with pytest.raises(ShapeError, match="`q` must have shape"):
+        dyn.compute(np.zeros(n + 1), np.zeros(n))
+    with pytest.raises(NonFiniteError, match="finite"):
+        dyn.compute(np.full(n, np.nan), np.zeros(n))
+    args = dict(
+        parents=[0], kinds=[9], axes=np.zeros(3), placements=np.r_[np.eye(3).ravel(), 0, 0, 0],
+        inertias=np.r_[1.0, 0, 0, 0, np.eye(3).ravel()], armature=[0.0], frame_joint=1,
+        frame_placement=np.r_[np.eye(3).ravel(), 0, 0, 0], gravity=np.zeros(6),
+    )
+    with pytest.raises(InvalidArgumentError, match="unsupported kind 9"):
+        _core.PinocchioTerms(**args)
+    with pytest.raises(InvalidArgumentError, match="parent 1, not an earlier joint"):
+        _core.PinocchioTerms(**{**args, "kinds": [2], "parents": [1]})
+    with pytest.raises(ShapeError, match="`inertias` must have shape \\(13,\\)"):
+        _core.PinocchioTerms(**{**args, "kinds": [2], "inertias": np.zeros(10)})
+    # A valid one-joint model: a point mass of 1 kg on an RZ joint, no gravity.
+    one = _core.PinocchioTerms(**{**args, "kinds": [2]})
+    one.compute([0.3], [0.0])
+    assert one.M.shape == (1, 1) and one.J.shape == (6, 1)
 
 
 def test_quaternion_sign_is_continuous_along_a_path(model_pair):

@@ -19,6 +19,8 @@ __all__ = [
     "Controller",
     "StepRecord",
     "TaskSpace",
+    "PinocchioTerms",
+    "NATIVE_DYNAMICS",
     "task_space",
     "storage_rate",
     "quaternion_error",
@@ -34,6 +36,7 @@ _Mode = Literal["Idle", "Free", "Guided", "Autonomous", "Dwell", "Stopped"]
 __version__: str
 SIGNALS: list[tuple[str, int]]
 MODES: list[str]
+NATIVE_DYNAMICS: bool
 
 @final
 class Params:
@@ -433,6 +436,39 @@ class TaskSpace:
     def min_eigenvalue(self) -> float: ...
     @property
     def singular(self) -> bool: ...
+
+@final
+class PinocchioTerms:
+    def __new__(
+        cls,
+        parents: list[int],
+        kinds: list[int],
+        axes: ArrayLike,
+        placements: ArrayLike,
+        inertias: ArrayLike,
+        armature: ArrayLike,
+        frame_joint: int,
+        frame_placement: ArrayLike,
+        gravity: ArrayLike,
+    ) -> PinocchioTerms: ...
+    @property
+    def n(self) -> int: ...
+    def compute(self, q: ArrayLike, qd: ArrayLike) -> None: ...
+    def reset_sign(self) -> None: ...
+    @property
+    def M(self) -> _F64: ...
+    @property
+    def C(self) -> _F64: ...
+    @property
+    def g(self) -> _F64: ...
+    @property
+    def J(self) -> _F64: ...
+    @property
+    def Jdot(self) -> _F64: ...
+    @property
+    def p(self) -> _F64: ...
+    @property
+    def quat(self) -> _F64: ...
 
 @final
 class Controller:

@@ -13,6 +13,16 @@ tool position at the home configuration); a disagreement raises
 :class:`~progauto.robot.RobotModelError`, since it means Pinocchio parsed the file
 differently.
 
+Two paths compute the same terms from the same Pinocchio model: Pinocchio's C++ algorithms in
+one call (``progauto._core.PinocchioTerms``, compiled from ``crates/progauto-py/cpp`` against
+Pinocchio's headers when the package is built; the default where the build has it), or
+Pinocchio's Python bindings, seven calls a step (``native=False``; the fallback where the
+build has no native path or the model has a joint kind it does not rebuild). The native
+object is rebuilt from the reduced Python model (joint kinds, placements, inertias,
+armature, tool frame, gravity) and checked on construction against the Python path at
+random states (:data:`_NATIVE_TOL`); the Python path costs about 40 us a step in the loop,
+the native one about 10 (BENCHMARKS.md, section 6).
+
 Frames and conventions: Jacobians are ``LOCAL_WORLD_ALIGNED`` at the tool point (the
 ``ee`` site): the twist is ``[p_dot; omega]`` (m/s; rad/s), both in world axes, the point
 velocity taken at the tool point. Quaternions are ``[w, x, y, z]`` (Pinocchio's ``[x, y, z,
@@ -24,25 +34,44 @@ from __future__ import annotations
 from pathlib import Path
 from typing import NamedTuple
 
+import warnings
+
 import mujoco
 import numpy as np
 import pinocchio as pin
 
+from . import _core
 from .robot import RobotModelError, RobotSpec, load_robot
 
 __all__ = ["Dynamics", "DynamicsTerms"]
 
 #: Tolerance of the construction-time agreement check between Pinocchio and MuJoCo.
 _AGREEMENT_TOL = 1e-8
+#: Tolerance (relative to each term's largest entry, at least 1) of the construction-time
+#: check that the native path computes what the Python bindings compute: the same
+#: algorithms on the same model, so rounding only.
+_NATIVE_TOL = 1e-12
+#: Pinocchio joint kinds the native path rebuilds (``JointModel.shortname()``).
+_NATIVE_KINDS = {
+    "JointModelRX": 0,
+    "JointModelRY": 1,
+    "JointModelRZ": 2,
+    "JointModelRevoluteUnaligned": 3,
+    "JointModelPX": 4,
+    "JointModelPY": 5,
+    "JointModelPZ": 6,
+    "JointModelPrismaticUnaligned": 7,
+}
 
 
 class DynamicsTerms(NamedTuple):
     """The arrays :meth:`Dynamics.compute` fills (n = number of arm joints).
 
-    Every call may overwrite them: copy them to keep values. ``M``, ``C`` and ``g`` are
-    Pinocchio's own storage (no copy per call; ``M`` symmetrised in place), ``p`` and
-    ``quat`` are arrays of the :class:`Dynamics`, both the same on every call; ``J`` and
-    ``Jdot`` are new arrays from Pinocchio on every call.
+    Every call may overwrite them: copy them to keep values. On the native path all seven
+    are arrays of the native object, the same on every call. On the Python path ``M``,
+    ``C`` and ``g`` are Pinocchio's own storage (no copy per call; ``M`` symmetrised in
+    place), ``p`` and ``quat`` are arrays of the :class:`Dynamics`, both the same on every
+    call; ``J`` and ``Jdot`` are new arrays from Pinocchio on every call.
 
     Attributes:
         M: joint-space inertia matrix incl. armature (kg m^2), (n, n), symmetric.
@@ -72,6 +101,9 @@ class Dynamics:
         robot: a :class:`~progauto.robot.RobotSpec`, or an MJCF path (loaded with
             :func:`~progauto.robot.load_robot`); default: the shipped scene.
         ee_site: tool-point site name, used only when ``robot`` is a path.
+        native: None (default) to compute with Pinocchio's C++ algorithms in one call where
+            this build and the model allow it, else with the Python bindings; False for the
+            Python bindings; True to require the native path (raises where it is missing).
 
     Attributes:
         spec: the robot description.
@@ -80,14 +112,27 @@ class Dynamics:
         data: its Pinocchio data.
         frame_id: Pinocchio frame id of the tool point.
         terms: the :class:`DynamicsTerms` arrays that :meth:`compute` fills.
+        native: whether :meth:`compute` runs the native path.
+        native_unavailable: why not, where it does not (None where it does).
 
     Raises:
         RobotModelError: as :func:`~progauto.robot.load_robot`, or when Pinocchio's model
             lacks an arm joint or the tool frame, orders the joints differently, or disagrees
-            with MuJoCo.
+            with MuJoCo; with ``native=True``, when the native path is missing or disagrees
+            with the Python bindings.
+
+    Warns:
+        RuntimeWarning: with ``native=None``, when the native path was built but disagrees
+            with the Python bindings on this model (the Python path is used).
     """
 
-    def __init__(self, robot: RobotSpec | str | Path | None = None, *, ee_site: str = "ee") -> None:
+    def __init__(
+        self,
+        robot: RobotSpec | str | Path | None = None,
+        *,
+        ee_site: str = "ee",
+        native: bool | None = None,
+    ) -> None:
         spec = robot if isinstance(robot, RobotSpec) else load_robot(robot, ee_site=ee_site)
         self.spec = spec
         path = spec.path
@@ -145,8 +190,28 @@ class Dynamics:
             self._pin_M, self._pin_C, self._pin_g, np.zeros((6, n)), np.zeros((6, n)),
             self._p, self._quat,
         )
+        self._native: _core.PinocchioTerms | None = None
         self._check_against_mujoco()
         self._quat_prev = (0.0, 0.0, 0.0, 0.0)
+        self.native = False
+        self.native_unavailable: str | None = "native=False"
+        if native is not False:
+            nat, why = self._build_native()
+            if nat is None and native:
+                raise RobotModelError(f"the native dynamics path is not available for {path}: {why}")
+            if nat is not None:
+                why = self._check_native(nat)
+                if why is not None:
+                    if native:
+                        raise RobotModelError(why)
+                    warnings.warn(why + "; using Pinocchio's Python bindings", RuntimeWarning, stacklevel=2)
+                    nat = None
+            self.native_unavailable = why
+            if nat is not None:
+                nat.reset_sign()
+                self._native = nat
+                self.native = True
+                self.terms = DynamicsTerms(nat.M, nat.C, nat.g, nat.J, nat.Jdot, nat.p, nat.quat)
 
     @property
     def mass_with_gripper(self) -> float:
@@ -175,7 +240,16 @@ class Dynamics:
 
         Returns:
             :attr:`terms` (see :class:`DynamicsTerms` for which arrays are reused).
+
+        Raises:
+            ValueError: on the native path, ``q`` or ``qd`` of the wrong length or not
+                finite (:class:`~progauto.errors.ShapeError`,
+                :class:`~progauto.errors.NonFiniteError`).
         """
+        nat = self._native
+        if nat is not None:
+            nat.compute(q, qd)
+            return self.terms
         model, data, fid = self.model, self.data, self.frame_id
         pin.computeJointJacobiansTimeVariation(model, data, q, qd)
         pin.updateFramePlacement(model, data, fid)
@@ -238,3 +312,64 @@ class Dynamics:
                     f"Pinocchio and MuJoCo disagree on {what} for {spec.path} (max difference"
                     f" {err:.3g}): Pinocchio's MJCF parser read the file differently"
                 )
+
+    def _build_native(self) -> tuple[_core.PinocchioTerms | None, str | None]:
+        """The native object for this model, or None and the reason."""
+        if not getattr(_core, "NATIVE_DYNAMICS", False):
+            return None, "this build of progauto._core has no native dynamics path"
+        model = self.model
+        kinds, axes, placements, inertias = [], [], [], []
+        for jid in range(1, model.njoints):
+            joint = model.joints[jid]
+            kind = _NATIVE_KINDS.get(joint.shortname())
+            if kind is None or joint.nv != 1:
+                return None, f"joint {model.names[jid]!r} is a {joint.shortname()}, not a 1-DoF kind it rebuilds"
+            kinds.append(kind)
+            axes.extend(np.asarray(joint.extract().axis, dtype=float) if kind in (3, 7) else (0.0, 0.0, 0.0))
+            pl = model.jointPlacements[jid]
+            placements.extend(np.concatenate([np.asarray(pl.rotation).ravel(), pl.translation]))
+            y = model.inertias[jid]
+            inertias.extend(np.concatenate([[y.mass], y.lever, np.asarray(y.inertia).ravel()]))
+        frame = model.frames[self.frame_id]
+        fpl = frame.placement
+        gravity = np.concatenate([model.gravity.linear, model.gravity.angular])
+        nat = _core.PinocchioTerms(
+            [int(model.parents[j]) for j in range(1, model.njoints)],
+            kinds,
+            np.asarray(axes, dtype=float),
+            np.asarray(placements, dtype=float),
+            np.asarray(inertias, dtype=float),
+            np.asarray(model.armature, dtype=float),
+            int(frame.parentJoint),
+            np.concatenate([np.asarray(fpl.rotation).ravel(), fpl.translation]),
+            gravity,
+        )
+        return nat, None
+
+    def _check_native(self, nat: _core.PinocchioTerms) -> str | None:
+        """None if ``nat`` computes what the Python path computes at the home
+        configuration and at 5 random states (configurations within the joint limits,
+        velocities up to 2 rad/s), else what differs."""
+        spec = self.spec
+        rng = np.random.default_rng(0)
+        lo, hi = np.array(self.model.lowerPositionLimit), np.array(self.model.upperPositionLimit)
+        lo = np.where(np.isfinite(lo), lo, -np.pi)
+        hi = np.where(np.isfinite(hi), hi, np.pi)
+        states = [(np.array(spec.home_q), np.zeros(self.n))]
+        states += [(rng.uniform(lo, hi), rng.uniform(-2.0, 2.0, self.n)) for _ in range(5)]
+        names = ("M", "C", "g", "J", "Jdot", "p", "quat")
+        for q, qd in states:
+            self._quat_prev = (0.0, 0.0, 0.0, 0.0)
+            ref = [np.array(a, copy=True) for a in self.compute(q, qd)]
+            nat.reset_sign()
+            nat.compute(q, qd)
+            got = (nat.M, nat.C, nat.g, nat.J, nat.Jdot, nat.p, nat.quat)
+            for name, a, b in zip(names, got, ref, strict=True):
+                err = float(np.max(np.abs(a - b)))
+                if not err <= _NATIVE_TOL * max(1.0, float(np.max(np.abs(b)))):
+                    return (
+                        f"the native dynamics path disagrees with Pinocchio's Python bindings on"
+                        f" {name} for {spec.path} (max difference {err:.3g} at q = {q.tolist()})"
+                    )
+        self._quat_prev = (0.0, 0.0, 0.0, 0.0)
+        return None

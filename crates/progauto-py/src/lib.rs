@@ -7,6 +7,8 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyTuple, PyType};
 
+mod native_dynamics;
+
 use progauto_core as core;
 use progauto_core::quaternion::Quat;
 use progauto_core::{CartesianDmp, Controller, Measurement, Mode, Output, Params};
@@ -2322,6 +2324,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
     m.add_class::<PyStepRecord>()?;
     m.add_class::<PyTaskSpace>()?;
+    m.add_class::<native_dynamics::PyPinocchioTerms>()?;
+    m.add("NATIVE_DYNAMICS", native_dynamics::NATIVE_DYNAMICS)?;
     m.add_function(wrap_pyfunction!(task_space, m)?)?;
     m.add_function(wrap_pyfunction!(storage_rate, m)?)?;
     m.add_function(wrap_pyfunction!(quaternion_error, m)?)?;
