@@ -11,6 +11,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from progauto import _core
@@ -180,9 +181,11 @@ def test_this_build_has_the_native_dynamics_path():
 
 
 @pytest.mark.parametrize("name", list(MODELS))
-def test_native_and_python_paths_agree_to_rounding(name):
-    """The same Pinocchio algorithms on the same model: every term within 1e-13 (relative
-    to its size) at 100 random states, and the quaternion's sign chosen alike along them."""
+def test_native_and_python_paths_agree_bit_for_bit(name):
+    """The same Pinocchio algorithms on the same model, the same operations: every term
+    equal to the last bit at 100 random states, the quaternion's sign chosen alike along
+    them (on the shipped models; another model may differ by rounding, which the
+    construction check allows, `_NATIVE_TOL`)."""
     spec = load_robot(MODELS[name])
     nat, py = Dynamics(spec, native=True), Dynamics(spec, native=False)
     rng = np.random.default_rng(11)
@@ -190,9 +193,53 @@ def test_native_and_python_paths_agree_to_rounding(name):
         qd = rng.uniform(-2.0, 2.0, spec.n_arm)
         a, b = nat.compute(q, qd), py.compute(q, qd)
         for field in a._fields:
-            x, y = getattr(a, field), getattr(b, field)
-            scale = max(1.0, float(np.max(np.abs(y))))
-            assert float(np.max(np.abs(x - y))) <= 1e-13 * scale, field
+            np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+
+
+def test_native_terms_of_every_joint_kind_match_pinocchio():
+    """A model with each of the eight joint kinds the native path rebuilds (RX, RY, RZ,
+    RevoluteUnaligned, PX, PY, PZ, PrismaticUnaligned), random placements and inertias,
+    built with Pinocchio's Python API: the native terms equal Pinocchio's Python calls to
+    rounding at random states."""
+    from progauto.dynamics import native_terms
+
+    rng = np.random.default_rng(21)
+    model = pin.Model()
+    kinds = [
+        pin.JointModelRX(), pin.JointModelRY(), pin.JointModelRZ(),
+        pin.JointModelRevoluteUnaligned(*(rng.normal(size=3) / np.sqrt(3))),
+        pin.JointModelPX(), pin.JointModelPY(), pin.JointModelPZ(),
+        pin.JointModelPrismaticUnaligned(*(rng.normal(size=3) / np.sqrt(3))),
+    ]  # fmt: skip
+    parent = 0
+    for i, kind in enumerate(kinds):
+        placement = pin.SE3(pin.exp3(rng.normal(size=3)), rng.normal(scale=0.2, size=3))
+        parent = model.addJoint(parent, kind, placement, f"j{i}")
+        model.appendBodyToJoint(parent, pin.Inertia.Random(), pin.SE3.Identity())
+    model.armature = rng.uniform(0.0, 0.2, model.nv)
+    fid = model.addFrame(pin.Frame("tool", parent, pin.SE3.Random(), pin.FrameType.OP_FRAME), False)
+    data = model.createData()
+    nat, why = native_terms(model, fid)
+    assert nat is not None, why
+    for _ in range(20):
+        q, qd = rng.uniform(-1.0, 1.0, model.nq), rng.uniform(-2.0, 2.0, model.nv)
+        pin.computeJointJacobiansTimeVariation(model, data, q, qd)
+        pin.updateFramePlacement(model, data, fid)
+        m = pin.crba(model, data, q).copy()
+        ref = {
+            "M": np.triu(m) + np.triu(m, 1).T,
+            "C": pin.computeCoriolisMatrix(model, data, q, qd).copy(),
+            "g": pin.computeGeneralizedGravity(model, data, q).copy(),
+            "J": pin.getFrameJacobian(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
+            "Jdot": pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL_WORLD_ALIGNED),
+            "p": data.oMf[fid].translation.copy(),
+        }
+        nat.compute(q, qd)
+        for name, value in ref.items():
+            np.testing.assert_allclose(getattr(nat, name), value, rtol=0, atol=1e-12, err_msg=name)
+        rot = np.zeros(9)
+        mujoco.mju_quat2Mat(rot, nat.quat)
+        np.testing.assert_allclose(rot.reshape(3, 3), data.oMf[fid].rotation, rtol=0, atol=1e-12)
 
 
 def test_the_native_path_reproduces_a_closed_loop_run_bit_for_bit(monkeypatch):
@@ -202,15 +249,18 @@ def test_the_native_path_reproduces_a_closed_loop_run_bit_for_bit(monkeypatch):
     from progauto.scenarios import run_pick_and_place
 
     logs = {}
+    built = []
     for native in (True, False):
 
         class Pinned(Dynamics):
             def __init__(self, *args, **kwargs):
                 super().__init__(*args, native=native, **kwargs)
+                built.append(self.native)
 
         monkeypatch.setattr(sim, "Dynamics", Pinned)
         _, res = run_pick_and_place(seed=1, duration_s=3.0)
         logs[native] = (res.log.rows[: len(res.log)].copy(), res.joint_torque.copy())
+    assert built == [True, False]
     np.testing.assert_array_equal(logs[True][0], logs[False][0])
     np.testing.assert_array_equal(logs[True][1], logs[False][1])
 
@@ -245,7 +295,7 @@ def test_native_path_that_disagrees_warns_and_falls_back(monkeypatch):
 
 
 def test_native_terms_reject_bad_input():
-    from progauto.errors import InvalidArgumentError, NonFiniteError, ShapeError
+    from progauto.errors import InvalidArgumentError, NonFiniteError, ShapeError, StateError
 
     dyn = Dynamics(native=True)
     n = dyn.n
@@ -264,10 +314,19 @@ def test_native_terms_reject_bad_input():
         _core.PinocchioTerms(**{**args, "kinds": [2], "parents": [1]})
     with pytest.raises(ShapeError, match="`inertias` must have shape \\(13,\\)"):
         _core.PinocchioTerms(**{**args, "kinds": [2], "inertias": np.zeros(10)})
-    # A valid one-joint model: a point mass of 1 kg on an RZ joint, no gravity.
+    # A valid one-joint model: 1 kg with unit rotational inertia at the axis of an RZ
+    # joint, no gravity: M = I_zz = 1, g = 0, the tool (at the joint) only turns about z.
     one = _core.PinocchioTerms(**{**args, "kinds": [2]})
     one.compute([0.3], [0.0])
-    assert one.M.shape == (1, 1) and one.J.shape == (6, 1)
+    np.testing.assert_array_equal(one.M, [[1.0]])
+    np.testing.assert_array_equal(one.g, [0.0])
+    np.testing.assert_array_equal(one.J[:, 0], [0, 0, 0, 0, 0, 1.0])
+    np.testing.assert_array_equal(one.p, np.zeros(3))
+    np.testing.assert_allclose(one.quat, [np.cos(0.15), 0, 0, np.sin(0.15)], rtol=0, atol=1e-15)
+    # An output array resized in place is caught before anything is written.
+    one.M.resize((2, 2), refcheck=False)
+    with pytest.raises(StateError, match="resized"):
+        one.compute([0.3], [0.0])
 
 
 def test_quaternion_sign_is_continuous_along_a_path(model_pair):

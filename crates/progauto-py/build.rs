@@ -6,10 +6,11 @@
 //! by `:`), else the `cmeel.prefix/include` folder of the Python that maturin builds for
 //! (`PYO3_PYTHON`, else `python3`), where the `libpinocchio` and `cmeel-eigen` wheels put
 //! them (both are build requirements in pyproject.toml, so `pip install .` has them).
-//! Without them the extension is built without the native path (cfg `native_dynamics`
-//! unset; `progauto._core.NATIVE_DYNAMICS` is False and `progauto.dynamics` uses
-//! Pinocchio's Python bindings), with a cargo warning. `PROGAUTO_NATIVE_DYNAMICS=0`
-//! builds without it on purpose.
+//! Without them, or where the file does not compile, the extension is built without the
+//! native path (cfg `native_dynamics` unset; `progauto._core.NATIVE_DYNAMICS` is False and
+//! `progauto.dynamics` uses Pinocchio's Python bindings), with a cargo warning
+//! (`tests/test_robot.py` fails on such a build, so CI cannot pass without the path).
+//! `PROGAUTO_NATIVE_DYNAMICS=0` builds without it on purpose.
 
 use std::path::PathBuf;
 use std::process::Command;
@@ -53,6 +54,13 @@ fn main() {
         return;
     }
     let Some(dirs) = include_dirs() else {
+        // A build without the headers must not be kept once they are installed: rerun
+        // whenever the environment that locates them changes (pip's isolated build
+        // environments change PYTHONPATH and PATH on every build). A build with them
+        // reruns only when the headers themselves change (below), not on every pip build.
+        for var in ["PYTHONPATH", "VIRTUAL_ENV", "CONDA_PREFIX", "PATH"] {
+            println!("cargo:rerun-if-env-changed={var}");
+        }
         println!(
             "cargo:warning=progauto: Pinocchio's or Eigen's C++ headers not found (pip packages \
              libpinocchio and cmeel-eigen, or PROGAUTO_PINOCCHIO_INCLUDE): building without \
@@ -80,7 +88,24 @@ fn main() {
         .flag_if_supported("-w");
     for d in &dirs {
         build.include(d);
+        for header in ["pinocchio/config.hpp", "Eigen/Core"] {
+            if d.join(header).is_file() {
+                println!("cargo:rerun-if-changed={}", d.join(header).display());
+            }
+        }
     }
-    build.compile("progauto_pinocchio");
-    println!("cargo:rustc-cfg=native_dynamics");
+    // No fused multiply-add contraction (clang's default on some targets): the native path
+    // is checked against Pinocchio's Python bindings, bit for bit on the shipped scene.
+    build.flag_if_supported("-ffp-contract=off");
+    match build.try_compile("progauto_pinocchio") {
+        Ok(()) => println!("cargo:rustc-cfg=native_dynamics"),
+        Err(e) => {
+            // One line: cargo reads a warning up to the end of its line.
+            let e = e.to_string().replace('\n', " ");
+            println!(
+                "cargo:warning=progauto: {SOURCE} did not compile against the headers in \
+                 {dirs:?} ({e}): building without the native dynamics path"
+            );
+        }
+    }
 }

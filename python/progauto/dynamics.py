@@ -109,7 +109,8 @@ class Dynamics:
         spec: the robot description.
         n: number of arm joints.
         model: the reduced Pinocchio model (arm joints only, in the spec's order).
-        data: its Pinocchio data.
+        data: its Pinocchio data (updated by :meth:`compute` on the Python path only; the
+            native path has its own).
         frame_id: Pinocchio frame id of the tool point.
         terms: the :class:`DynamicsTerms` arrays that :meth:`compute` fills.
         native: whether :meth:`compute` runs the native path.
@@ -315,36 +316,7 @@ class Dynamics:
 
     def _build_native(self) -> tuple[_core.PinocchioTerms | None, str | None]:
         """The native object for this model, or None and the reason."""
-        if not getattr(_core, "NATIVE_DYNAMICS", False):
-            return None, "this build of progauto._core has no native dynamics path"
-        model = self.model
-        kinds, axes, placements, inertias = [], [], [], []
-        for jid in range(1, model.njoints):
-            joint = model.joints[jid]
-            kind = _NATIVE_KINDS.get(joint.shortname())
-            if kind is None or joint.nv != 1:
-                return None, f"joint {model.names[jid]!r} is a {joint.shortname()}, not a 1-DoF kind it rebuilds"
-            kinds.append(kind)
-            axes.extend(np.asarray(joint.extract().axis, dtype=float) if kind in (3, 7) else (0.0, 0.0, 0.0))
-            pl = model.jointPlacements[jid]
-            placements.extend(np.concatenate([np.asarray(pl.rotation).ravel(), pl.translation]))
-            y = model.inertias[jid]
-            inertias.extend(np.concatenate([[y.mass], y.lever, np.asarray(y.inertia).ravel()]))
-        frame = model.frames[self.frame_id]
-        fpl = frame.placement
-        gravity = np.concatenate([model.gravity.linear, model.gravity.angular])
-        nat = _core.PinocchioTerms(
-            [int(model.parents[j]) for j in range(1, model.njoints)],
-            kinds,
-            np.asarray(axes, dtype=float),
-            np.asarray(placements, dtype=float),
-            np.asarray(inertias, dtype=float),
-            np.asarray(model.armature, dtype=float),
-            int(frame.parentJoint),
-            np.concatenate([np.asarray(fpl.rotation).ravel(), fpl.translation]),
-            gravity,
-        )
-        return nat, None
+        return native_terms(self.model, self.frame_id)
 
     def _check_native(self, nat: _core.PinocchioTerms) -> str | None:
         """None if ``nat`` computes what the Python path computes at the home
@@ -373,3 +345,38 @@ class Dynamics:
                     )
         self._quat_prev = (0.0, 0.0, 0.0, 0.0)
         return None
+
+
+def native_terms(model: pin.Model, frame_id: int) -> tuple[_core.PinocchioTerms | None, str | None]:
+    """``progauto._core.PinocchioTerms`` rebuilt from a Pinocchio model of 1-DoF joints
+    (its joint kinds, placements, inertias, armature, gravity) with the frame ``frame_id``
+    as the tool frame; or None and the reason (no native path in this build, a joint kind
+    it does not rebuild)."""
+    if not getattr(_core, "NATIVE_DYNAMICS", False):
+        return None, "this build of progauto._core has no native dynamics path"
+    kinds, axes, placements, inertias = [], [], [], []
+    for jid in range(1, model.njoints):
+        joint = model.joints[jid]
+        kind = _NATIVE_KINDS.get(joint.shortname())
+        if kind is None or joint.nv != 1:
+            return None, f"joint {model.names[jid]!r} is a {joint.shortname()}, not a 1-DoF kind it rebuilds"
+        kinds.append(kind)
+        axes.extend(np.asarray(joint.extract().axis, dtype=float) if kind in (3, 7) else (0.0, 0.0, 0.0))
+        pl = model.jointPlacements[jid]
+        placements.extend(np.concatenate([np.asarray(pl.rotation).ravel(), pl.translation]))
+        y = model.inertias[jid]
+        inertias.extend(np.concatenate([[y.mass], y.lever, np.asarray(y.inertia).ravel()]))
+    frame = model.frames[frame_id]
+    fpl = frame.placement
+    nat = _core.PinocchioTerms(
+        [int(model.parents[j]) for j in range(1, model.njoints)],
+        kinds,
+        np.asarray(axes, dtype=float),
+        np.asarray(placements, dtype=float),
+        np.asarray(inertias, dtype=float),
+        np.asarray(model.armature, dtype=float),
+        int(frame.parentJoint),
+        np.concatenate([np.asarray(fpl.rotation).ravel(), fpl.translation]),
+        np.concatenate([model.gravity.linear, model.gravity.angular]),
+    )
+    return nat, None

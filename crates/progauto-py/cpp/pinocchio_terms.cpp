@@ -8,14 +8,15 @@
 // updateFramePlacement, crba (LOCAL convention, the Python default),
 // computeCoriolisMatrix, computeGeneralizedGravity, getFrameJacobian and
 // getFrameJacobianTimeVariation in LOCAL_WORLD_ALIGNED), without the Python call overhead
-// (about 20 us of the 40 us a step those calls cost through the bindings). The Python side
-// checks on construction that the two agree.
+// (about 30 us of the 40 us a step those calls cost through the bindings). The Python side
+// checks on construction that the two agree (bit for bit on the shipped models).
 //
 // Header-only use of Pinocchio (no template instantiation library is linked), so this file
 // depends on Pinocchio's and Eigen's headers at build time only (build.rs).
 //
-// Nothing here throws across the C boundary: pa_pin_new catches and reports, pa_pin_compute
-// does not allocate (Data is allocated once) and takes arrays of the sizes pa_pin_nv gives.
+// Nothing here throws across the C boundary (every function is noexcept): pa_pin_new catches
+// and reports, pa_pin_compute does not allocate (Data is allocated once) and takes arrays of
+// the sizes pa_pin_nv gives, so Pinocchio's size checks cannot fire.
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -81,7 +82,7 @@ void* pa_pin_new(std::int32_t njoints, const std::int32_t* parents, const std::i
                  const double* axes, const double* placements, const double* inertias,
                  const double* armature, std::int32_t frame_joint,
                  const double* frame_placement, const double* gravity, char* err,
-                 std::size_t errlen) {
+                 std::size_t errlen) noexcept {
   try {
     pin::Model m;
     for (std::int32_t i = 0; i < njoints; ++i) {
@@ -123,9 +124,12 @@ void* pa_pin_new(std::int32_t njoints, const std::int32_t* parents, const std::i
       report(err, errlen, "tool frame's joint " + std::to_string(frame_joint) + " out of range");
       return nullptr;
     }
+    // append_inertia = false: adding the frame's zero inertia to its joint's would rescale
+    // the joint's lever by mass * (1 / mass), not exactly 1 in floating point.
     const pin::FrameIndex f = m.addFrame(
         pin::Frame("tool", static_cast<pin::JointIndex>(frame_joint), se3(frame_placement),
-                   pin::OP_FRAME));
+                   pin::OP_FRAME),
+        false);
     m.gravity = pin::Motion(Eigen::Vector3d(gravity[0], gravity[1], gravity[2]),
                             Eigen::Vector3d(gravity[3], gravity[4], gravity[5]));
     return new Terms(m, f);
@@ -137,16 +141,18 @@ void* pa_pin_new(std::int32_t njoints, const std::int32_t* parents, const std::i
   return nullptr;
 }
 
-void pa_pin_free(void* handle) { delete static_cast<Terms*>(handle); }
+void pa_pin_free(void* handle) noexcept { delete static_cast<Terms*>(handle); }
 
-std::int32_t pa_pin_nv(const void* handle) { return static_cast<const Terms*>(handle)->model.nv; }
+std::int32_t pa_pin_nv(const void* handle) noexcept {
+  return static_cast<const Terms*>(handle)->model.nv;
+}
 
 // One update at (q, qd), both nv long. Outputs, row-major: M (nv x nv, symmetric; crba
 // fills the upper triangle, mirrored here), C (nv x nv), g (nv), J and Jdot (6 x nv, rows
 // [linear; angular], LOCAL_WORLD_ALIGNED at the tool frame), p (3), quat (4, [w, x, y, z],
 // the sign continuous with the previous call's).
 void pa_pin_compute(void* handle, const double* q, const double* qd, double* M, double* C,
-                    double* g, double* J, double* Jdot, double* p, double* quat) {
+                    double* g, double* J, double* Jdot, double* p, double* quat) noexcept {
   Terms& t = *static_cast<Terms*>(handle);
   const pin::Model& m = t.model;
   pin::Data& d = t.data;
@@ -190,7 +196,7 @@ void pa_pin_compute(void* handle, const double* q, const double* qd, double* M, 
 }
 
 // Forget the sign preference of the quaternion (the next call takes Eigen's sign).
-void pa_pin_reset_sign(void* handle) {
+void pa_pin_reset_sign(void* handle) noexcept {
   double* pr = static_cast<Terms*>(handle)->quat_prev;
   pr[0] = pr[1] = pr[2] = pr[3] = 0.0;
 }

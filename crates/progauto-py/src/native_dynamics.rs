@@ -2,7 +2,7 @@
 //! (`cpp/pinocchio_terms.cpp`, compiled by build.rs), one call per step. The model is
 //! described by `progauto.dynamics` from Pinocchio's Python model; no formulas here.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use super::{raise, read_vec, shape_error};
@@ -193,8 +193,7 @@ impl PyPinocchioTerms {
                 ),
             ));
         }
-        self.run(py);
-        Ok(())
+        self.run(py)
     }
 
     /// Forgets the quaternion's sign preference: the next :meth:`compute` takes Eigen's
@@ -329,27 +328,59 @@ impl PyPinocchioTerms {
     }
 
     #[cfg(native_dynamics)]
-    fn run(&mut self, py: Python<'_>) {
-        // SAFETY: the GIL is held for the whole call; the seven arrays are owned by this
-        // object, C-contiguous float64 of the shapes allocated in `new` (numpy cannot
-        // resize them while this object holds a reference), and pa_pin_compute writes
-        // exactly n n, n n, n, 6 n, 6 n, 3 and 4 numbers into them.
+    fn run(&mut self, py: Python<'_>) -> PyResult<()> {
+        let n = self.n;
+        let (m, c, g, j, jdot, p, quat) = (
+            self.m.bind(py),
+            self.c.bind(py),
+            self.g.bind(py),
+            self.j.bind(py),
+            self.jdot.bind(py),
+            self.p.bind(py),
+            self.quat.bind(py),
+        );
+        // The arrays are this object's, but a caller can still resize one in place
+        // (`ndarray.resize(refcheck=False)`): checked on every call, a few ns each.
+        let intact = [
+            (m.as_untyped(), n * n),
+            (c.as_untyped(), n * n),
+            (g.as_untyped(), n),
+            (j.as_untyped(), 6 * n),
+            (jdot.as_untyped(), 6 * n),
+            (p.as_untyped(), 3),
+            (quat.as_untyped(), 4),
+        ]
+        .iter()
+        .all(|(a, len)| a.len() == *len && a.is_c_contiguous());
+        if !intact {
+            return Err(raise(
+                py,
+                "StateError",
+                "PinocchioTerms: an output array was resized or replaced by a view".into(),
+            ));
+        }
+        // SAFETY: the GIL is held for the whole call; the seven arrays are C-contiguous
+        // float64 of the lengths checked above, and pa_pin_compute writes exactly n n,
+        // n n, n, 6 n, 6 n, 3 and 4 numbers into them and reads n from q and qd.
         unsafe {
             ffi::pa_pin_compute(
                 self.handle.0,
                 self.q.as_ptr(),
                 self.qd.as_ptr(),
-                self.m.bind(py).data(),
-                self.c.bind(py).data(),
-                self.g.bind(py).data(),
-                self.j.bind(py).data(),
-                self.jdot.bind(py).data(),
-                self.p.bind(py).data(),
-                self.quat.bind(py).data(),
+                m.data(),
+                c.data(),
+                g.data(),
+                j.data(),
+                jdot.data(),
+                p.data(),
+                quat.data(),
             );
         }
+        Ok(())
     }
 
     #[cfg(not(native_dynamics))]
-    fn run(&mut self, _py: Python<'_>) {}
+    fn run(&mut self, _py: Python<'_>) -> PyResult<()> {
+        Ok(())
+    }
 }
