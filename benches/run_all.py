@@ -39,6 +39,7 @@ import math
 import os
 import platform
 import shlex
+import statistics
 import subprocess
 import sys
 import time
@@ -816,6 +817,18 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
                 + (f" that reaches autonomy at {tta:.1f} s" if tta is not None else " (autonomy not reached)")
                 + f": **{o['real_time_factor']:.1f}x** real time ({o['us_per_step']:.0f} us per step).\n\n"
             )
+        ab = load("native_dynamics_ab")
+        if ab and ab.get("native") and ab.get("python"):
+            na, py_ = ab["native"], ab["python"]
+            md += (
+                f"The native dynamics path against Pinocchio's Python bindings (`{ab['machine']['command']}`, "
+                f"{ab.get('date', '')}; {ab['runs']} alternating pairs of {ab['duration_s']:g} s runs, the two runs of a "
+                f"pair identical to the last bit): median **{na['median']:.0f} us** a step native "
+                f"({na['min']:.0f}-{na['max']:.0f}) against **{py_['median']:.0f} us** with the Python bindings "
+                f"({py_['min']:.0f}-{py_['max']:.0f}), {1000.0 / na['median']:.1f}x against {1000.0 / py_['median']:.1f}x "
+                f"real time; `Dynamics.compute` alone {statistics.median(ab['compute_native_us']):.1f} us against "
+                f"{statistics.median(ab['compute_python_us']):.1f} us.\n\n"
+            )
         goals.append(["Closed loop >= 20x real time (aim 50x)",
                       f"{rtf['rtf_median']:.1f}x (min {rtf['rtf_min']:.1f}, max {rtf['rtf_max']:.1f})",
                       met(rtf["met"]) + ("" if not rtf["met"] else f"; aim 50x {met(rtf['aim_met'])}")])
@@ -870,8 +883,8 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
                 "The largest parts are "
                 + ", ".join(f"{k} ({u:.0f} us)" for u, k in biggest)
                 + (
-                    ": the simulation around the controller (MuJoCo stepping and its Python wrapper, Pinocchio's "
-                    "dynamics terms and their copies, the simulated person, the sensor model, the loop body), not the "
+                    ": the simulation around the controller (MuJoCo stepping and its Python wrapper, the simulated "
+                    "person, the loop body, the sensor model, Pinocchio's dynamics terms), not the "
                     "core. Even with a free controller the loop would run at "
                     f"{1e3 / max(rtf['us_per_step_median'] - ctrl.get('us_per_step', 0), 1e-9):.0f}x real time."
                     if ctrl.get("share", 1.0) < 0.25
@@ -1033,6 +1046,9 @@ def main() -> None:
                 save("peers_skipped", {"date": now(), "reason": why})
         if "closed_loop" in only:
             run_python_script("closed_loop", "bench_closed_loop.py", ["--quick"] if q else [])
+            run_python_script(
+                "native_dynamics_ab", "native_dynamics_ab.py", ["--runs", "1", "--duration", "2"] if q else []
+            )
     write_report(Path(args.output))
     print(f"run_all: {time.perf_counter() - t0:.0f} s")
 

@@ -20,8 +20,9 @@ Pinocchio's Python bindings, seven calls a step (``native=False``; the fallback 
 build has no native path or the model has a joint kind it does not rebuild). The native
 object is rebuilt from the reduced Python model (joint kinds, placements, inertias,
 armature, tool frame, gravity) and checked on construction against the Python path at
-random states (:data:`_NATIVE_TOL`); the Python path costs about 40 us a step in the loop,
-the native one about 10 (BENCHMARKS.md, section 6).
+random states (:data:`_NATIVE_TOL`; on the shipped models the two agree bit for bit).
+``Dynamics.compute`` alone takes about 10 us native against 30 us through the bindings
+(``python benches/native_dynamics_ab.py``; BENCHMARKS.md, section 6).
 
 Frames and conventions: Jacobians are ``LOCAL_WORLD_ALIGNED`` at the tool point (the
 ``ee`` site): the twist is ``[p_dot; omega]`` (m/s; rad/s), both in world axes, the point
