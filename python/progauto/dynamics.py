@@ -355,7 +355,10 @@ def native_terms(model: pin.Model, frame_id: int) -> tuple[_core.PinocchioTerms 
     it does not rebuild)."""
     if not getattr(_core, "NATIVE_DYNAMICS", False):
         return None, "this build of progauto._core has no native dynamics path"
-    kinds, axes, placements, inertias = [], [], [], []
+    kinds: list[int] = []
+    axes: list[float] = []
+    placements: list[float] = []
+    inertias: list[float] = []
     for jid in range(1, model.njoints):
         joint = model.joints[jid]
         kind = _NATIVE_KINDS.get(joint.shortname())
