@@ -183,3 +183,29 @@ def write_results(name: str, data: dict[str, Any], markdown: str) -> tuple[Path,
     jpath.write_text(json.dumps(data, indent=2, sort_keys=False) + "\n", encoding="utf-8")
     mpath.write_text(markdown.rstrip() + "\n", encoding="utf-8")
     return jpath, mpath
+
+
+def alternate(runs: int, variants: Sequence[tuple[str, Callable[[], Any]]]) -> dict[str, list[float]]:
+    """``runs`` rounds of every variant in turn (a, b, a, b, ...), so that a drift of the
+    machine's speed hits all alike. Each variant returns a ``progauto.sim.SimResult``; the
+    result is microseconds per 1 ms step (the loop's wall time over its steps) per run, by
+    label."""
+    us: dict[str, list[float]] = {label: [] for label, _ in variants}
+    for _ in range(runs):
+        for label, run in variants:
+            r = run()
+            us[label].append(r.wall_time_s / len(r.log) * 1e6)
+    return us
+
+
+def summarise_alternating(us: dict[str, list[float]], what: str, out: dict[str, Any]) -> None:
+    """Prints each label's per-run figures, median and range (``what`` names the series) and
+    stores them in ``out[label]``."""
+    for label, v in us.items():
+        a = np.asarray(v)
+        print(
+            f"{what} {label:6s}: us per step {np.round(a, 1).tolist()}; median {np.median(a):.1f}, "
+            f"range {a.min():.1f}-{a.max():.1f} ({a.max() / a.min():.2f}x); real-time factor median "
+            f"{1000.0 / np.median(a):.1f}x"
+        )
+        out[label] = {"us_per_step": v, "median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}

@@ -37,20 +37,22 @@ def main() -> None:
     spec = load_robot(None)
     task = scenarios.pick_and_place_task(spec)
     original = sim.Dynamics
-    us: dict[bool, list[float]] = {True: [], False: []}
-    try:
-        for _ in range(args.runs):
-            for native in (True, False):
 
-                class Pinned(Dynamics):
-                    def __init__(self, *a, _native=native, **k):  # type: ignore[no-untyped-def]
-                        super().__init__(*a, native=_native, **k)
+    def run(native: bool):  # type: ignore[no-untyped-def]
+        class Pinned(Dynamics):
+            def __init__(self, *a, **k):  # type: ignore[no-untyped-def]
+                super().__init__(*a, native=native, **k)
 
-                sim.Dynamics = Pinned  # type: ignore[misc]
-                r = sim.simulate(task, sim.SimConfig(seed=0, duration_s=args.duration, robot=spec))
-                us[native].append(r.wall_time_s / len(r.log) * 1e6)
-    finally:
-        sim.Dynamics = original  # type: ignore[misc]
+        def once():  # type: ignore[no-untyped-def]
+            sim.Dynamics = Pinned  # type: ignore[misc]
+            try:
+                return sim.simulate(task, sim.SimConfig(seed=0, duration_s=args.duration, robot=spec))
+            finally:
+                sim.Dynamics = original  # type: ignore[misc]
+
+        return once
+
+    us = common.alternate(args.runs, [("native", run(True)), ("python", run(False))])
     info = common.machine_info()
     common.print_machine(info)
     out: dict[str, object] = {
@@ -60,14 +62,7 @@ def main() -> None:
         "load_average": common.load_average(),
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
     }
-    for native, v in us.items():
-        a = np.asarray(v)
-        label = "native" if native else "python"
-        print(
-            f"closed loop, {label:6s}: us per step {np.round(a, 1).tolist()}; median {np.median(a):.1f}, "
-            f"range {a.min():.1f}-{a.max():.1f}; real-time factor median {1000.0 / np.median(a):.1f}x"
-        )
-        out[label] = {"us_per_step": v, "median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
+    common.summarise_alternating(us, "closed loop,", out)
     rng = np.random.default_rng(0)
     states = [(rng.uniform(-1.5, 1.5, spec.n_arm), rng.uniform(-1.0, 1.0, spec.n_arm)) for _ in range(100)]
     for native in (True, False):

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import numpy as np
 
 
 def main() -> None:
@@ -31,22 +30,15 @@ def main() -> None:
 
     spec = load_robot(None)
     task = scenarios.pick_and_place_task(spec)
-    us: dict[bool, list[float]] = {True: [], False: []}
-    for _ in range(args.runs):
-        for flag in (True, False):
-            r = simulate(task, SimConfig(seed=0, duration_s=args.duration, robot=spec, unmodelled_wrench=flag))
-            us[flag].append(r.wall_time_s / len(r.log) * 1e6)
+
+    def run(flag: bool):  # type: ignore[no-untyped-def]
+        return lambda: simulate(task, SimConfig(seed=0, duration_s=args.duration, robot=spec, unmodelled_wrench=flag))
+
+    us = common.alternate(args.runs, [("on", run(True)), ("off", run(False))])
     info = common.machine_info()
     common.print_machine(info)
     out = {"machine": info, "runs": args.runs, "duration_s": args.duration, "load_average": common.load_average()}
-    for flag, v in us.items():
-        a = np.asarray(v)
-        label = "on" if flag else "off"
-        print(
-            f"unmodelled_wrench {label:3s}: us per step {np.round(a, 1).tolist()}; median {np.median(a):.1f}, "
-            f"range {a.min():.1f}-{a.max():.1f} ({a.max() / a.min():.2f}x)"
-        )
-        out[label] = {"us_per_step": v, "median": float(np.median(a)), "min": float(a.min()), "max": float(a.max())}
+    common.summarise_alternating(us, "unmodelled_wrench", out)
     path = common.RESULTS_DIR / "unmodelled_ab.json"
     path.parent.mkdir(exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + "\n")
