@@ -71,6 +71,9 @@ def test_short_run_is_passive_and_smooth(short_run: tuple[dict, Path]) -> None:
     assert m["peak_feedforward_Nm"] < 2.0
     assert 0.0 <= m["tank_min_J"] <= m["tank_max_J"] <= pa.Params().x_bar
     assert m["cue_errors"] == 0
+    # The run records which dynamics path computed the controller's model (the pip build
+    # has the native one; tests/test_robot.py).
+    assert m["dynamics_path"] == "native"
     # Guided after the first cycle: the DMP exists and the person stayed in the fixture.
     assert m["fits"] >= 2
     assert m["max_tracking_error_m"] < pa.Params().r_bar

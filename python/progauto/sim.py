@@ -148,6 +148,10 @@ class SimResult:
     ``external_wrench``; the energy balance is reported with and without it."""
     unmodelled_tracked: bool = False
     """Whether ``unmodelled_wrench`` was recorded (``SimConfig.unmodelled_wrench``)."""
+    dynamics_native: bool = False
+    """Whether the controller's dynamics terms came from the native path
+    (:attr:`progauto.dynamics.Dynamics.native`; the same numbers either way on the shipped
+    models, only the time differs)."""
 
     def arrays(self) -> dict[str, Any]:
         """The log plus the robot's measured pose, twist and the wrenches, for ``log.npz``."""
@@ -462,6 +466,7 @@ def simulate(
         step_dt=dts[:k_done],
         unmodelled_wrench=unmodelled[:k_done],
         unmodelled_tracked=track_unmodelled,
+        dynamics_native=dyn.native,
     )
 
 
