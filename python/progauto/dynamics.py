@@ -32,10 +32,9 @@ w]`` never leaves this module).
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import NamedTuple
-
-import warnings
 
 import mujoco
 import numpy as np
