@@ -8,7 +8,8 @@
 // updateFramePlacement, crba (LOCAL convention, the Python default),
 // computeCoriolisMatrix, computeGeneralizedGravity, getFrameJacobian and
 // getFrameJacobianTimeVariation in LOCAL_WORLD_ALIGNED), without the Python call overhead
-// (about 30 us of the 40 us a step those calls cost through the bindings). The Python side
+// (Dynamics.compute alone: about 10 us here against 30-39 us through the bindings,
+// benches/native_dynamics_ab.py). The Python side
 // checks on construction that the two agree (bit for bit on the shipped models).
 //
 // Header-only use of Pinocchio (no template instantiation library is linked), so this file

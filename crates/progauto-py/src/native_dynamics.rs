@@ -5,7 +5,7 @@
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
-use super::{raise, read_vec, shape_error};
+use super::{check_finite_arg, raise, read_vec, shape_error};
 
 /// Whether this build has the native path (the C++ headers were found by build.rs).
 pub const NATIVE_DYNAMICS: bool = cfg!(native_dynamics);
@@ -183,16 +183,8 @@ impl PyPinocchioTerms {
     ) -> PyResult<()> {
         read_vec(py, q, "q", &mut self.q)?;
         read_vec(py, qd, "qd", &mut self.qd)?;
-        if !self.q.iter().chain(self.qd.iter()).all(|x| x.is_finite()) {
-            return Err(raise(
-                py,
-                "NonFiniteError",
-                format!(
-                    "`q` and `qd` must be finite, got {:?} and {:?}",
-                    self.q, self.qd
-                ),
-            ));
-        }
+        check_finite_arg(py, "q", &self.q)?;
+        check_finite_arg(py, "qd", &self.qd)?;
         self.run(py)
     }
 
