@@ -14,7 +14,10 @@ the paper's pick-and-place (MuJoCo plant, Pinocchio dynamics, the core controlle
    ``run_modification`` (``timing_std = 0``), who reaches autonomy early in it (the
    nominal operator a little later, in 4-5 demonstrations).
 2. Profile of one loop iteration: a ``--profile-duration`` run of the same scenario
-   through the unchanged ``progauto.sim.simulate``, with ``Dynamics``, ``Operator``,
+   through the unchanged ``progauto.sim.simulate`` in its Python loop
+   (``SimConfig.native_loop=False``: the real-time factor above is the default native
+   loop, which fuses every part but the person into one call; its split is in
+   ``benches/native_loop_ab.py``), with ``Dynamics``, ``Operator``,
    ``Plant`` and ``Controller`` in ``progauto.sim`` replaced by thin
    subclasses / a proxy that time ``Dynamics.compute``, ``Operator.step``,
    ``Plant.wrist_wrench``, ``Controller.step_robot``, ``Plant.step`` (the loop calls its
@@ -227,8 +230,14 @@ def profile_run(duration: float) -> dict[str, Any]:
         px.record_into = timers.wrap("Controller.record_into", c.record_into)
         return px
 
-    with _Patched(Dynamics=dyn, Operator=op, Plant=plant, Controller=make_ctrl):
+    # The parts are timed in the Python loop (SimConfig.native_loop=False): the native loop
+    # runs all of them but the person in one call (benches/native_loop_ab.py times that).
+    def python_loop(*a: Any, **k: Any) -> tuple[None, str]:
+        return None, "profile of the Python loop"
+
+    with _Patched(Dynamics=dyn, Operator=op, Plant=plant, Controller=make_ctrl, _native_loop=python_loop):
         m, res = scenarios.run_pick_and_place(fixtures=True, seed=0, duration_s=duration)
+    assert not res.native_loop
     steps = len(res.log)
     loop_ns = res.wall_time_s * 1e9
     # Instrumentation cost: one timed wrapper call and one proxy property read, measured.

@@ -5,7 +5,9 @@ Usage: ``python benches/native_dynamics_ab.py [--runs 6] [--duration 15]``
 
 ``--runs`` pairs of ``simulate(pick_and_place_task(), SimConfig(seed=0, duration_s=D))``
 with ``Dynamics(native=True)`` and ``Dynamics(native=False)`` (patched into
-``progauto.sim``), alternating (native, python, native, ...) so that a drift of the
+``progauto.sim``) and the Python loop on both (``SimConfig(native_loop=False)``: the
+native loop needs the native path, so without the pin the A/B would also measure the
+loop; ``benches/native_loop_ab.py`` measures that), alternating (native, python, native, ...) so that a drift of the
 machine's speed hits both alike; the two runs of a pair are the same run to the last bit
 (``tests/test_robot.py``), so only the time differs. Prints microseconds per 1 ms step (the
 loop's wall time, ``SimResult.wall_time_s``, over its steps) per run and the median and
@@ -46,7 +48,7 @@ def main() -> None:
         def once():  # type: ignore[no-untyped-def]
             sim.Dynamics = Pinned  # type: ignore[misc]
             try:
-                return sim.simulate(task, sim.SimConfig(seed=0, duration_s=args.duration, robot=spec))
+                return sim.simulate(task, sim.SimConfig(seed=0, duration_s=args.duration, robot=spec, native_loop=False))
             finally:
                 sim.Dynamics = original  # type: ignore[misc]
 

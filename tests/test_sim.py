@@ -74,6 +74,9 @@ def test_short_run_is_passive_and_smooth(short_run: tuple[dict, Path]) -> None:
     # The run records which dynamics path computed the controller's model (the pip build
     # has the native one; tests/test_robot.py).
     assert m["dynamics_path"] == "native"
+    # ... and which loop ran it (the native loop by default where it applies;
+    # tests/test_native_loop.py).
+    assert m["loop_path"] == "native"
     # Guided after the first cycle: the DMP exists and the person stayed in the fixture.
     assert m["fits"] >= 2
     assert m["max_tracking_error_m"] < pa.Params().r_bar

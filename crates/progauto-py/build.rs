@@ -16,6 +16,8 @@ use std::path::PathBuf;
 use std::process::Command;
 
 const SOURCE: &str = "cpp/pinocchio_terms.cpp";
+/// The plant's calls of the native loop (no headers needed; built with SOURCE).
+const MUJOCO_SOURCE: &str = "cpp/mujoco_step.cpp";
 
 fn python_include() -> Option<Vec<PathBuf>> {
     let python = std::env::var("PYO3_PYTHON").unwrap_or_else(|_| "python3".into());
@@ -45,6 +47,7 @@ fn include_dirs() -> Option<Vec<PathBuf>> {
 
 fn main() {
     println!("cargo:rerun-if-changed={SOURCE}");
+    println!("cargo:rerun-if-changed={MUJOCO_SOURCE}");
     println!("cargo:rerun-if-changed=build.rs");
     println!("cargo:rerun-if-env-changed=PROGAUTO_PINOCCHIO_INCLUDE");
     println!("cargo:rerun-if-env-changed=PROGAUTO_NATIVE_DYNAMICS");
@@ -74,6 +77,7 @@ fn main() {
         .cpp(true)
         .std("c++17")
         .file(SOURCE)
+        .file(MUJOCO_SOURCE)
         // Header-only: the template instantiation library is not linked.
         .define("NDEBUG", None)
         // Pinocchio's exported compile definitions (its CMake config's

@@ -172,6 +172,7 @@ def run_metrics(res: "SimResult") -> dict[str, Any]:
     m["simulated_s"] = float(np.sum(dt)) if np.ndim(dt) else float(len(log) * dt)
     m["wall_time_s"] = float(res.wall_time_s)
     m["dynamics_path"] = "native" if res.dynamics_native else "python"
+    m["loop_path"] = "native" if res.native_loop else "python"
     m["fits"] = len(res.fits)
     m["cue_errors"] = len(res.cue_errors)
     m["singular_steps"] = int((log["singular"] > 0.5).sum())

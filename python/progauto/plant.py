@@ -426,6 +426,20 @@ class Plant:
         self._tare_mass = self.held_object_mass
         self._tare_com_ee[:] = r.T @ (c - d.site_xpos[self._sid])
 
+    def _payload(self) -> tuple[int, float, float, tuple[float, float, float]]:
+        """The held body (-1 for none) and its mass, the tared mass and centre of mass in
+        the tool frame: the state :meth:`wrist_wrench` reads (for the native loop of
+        ``progauto.sim``, which computes the same sensor model)."""
+        body = -1 if self._held is None else int(self._objects[self._held][1])
+        mass = 0.0 if body < 0 else float(self.model.body_mass[body])
+        ex, ey, ez = self._tare_com_ee.tolist()
+        return body, mass, float(self._tare_mass), (ex, ey, ez)
+
+    @property
+    def _sensor_ideal(self) -> bool:
+        """The wrist sensor has neither noise nor a filter."""
+        return not self._noisy and self._filter_alpha is None
+
     def wrist_wrench(self, person_wrench: ArrayLike | None = None) -> np.ndarray:
         """One sample of the wrist force/torque sensor's estimate of the external load.
 

@@ -103,6 +103,15 @@ class SimConfig:
     gripper_closed_at_start: bool = True
     stop_after_autonomous_cycles: Optional[int] = None
     faults: Faults = field(default_factory=Faults)
+    native_loop: Optional[bool] = None
+    """Run the plant-and-controller half of each step in one native call
+    (``progauto._core._LoopKernel``: the wrist sensor, ``step_robot``, MuJoCo's step, the
+    constraint and unmodelled wrenches, the log row and the next dynamics terms) instead
+    of a dozen calls from Python. The same numbers bit for bit (``tests/test_sim.py``).
+    None: wherever it applies (the native dynamics path, no ``faults`` other than
+    ``let_go_at_s``, a noiseless unfiltered sensor, the arm's joints and motors
+    consecutive in MuJoCo's arrays), else the Python loop; False: the Python loop; True:
+    the native loop or a ``ValueError`` saying why not."""
     unmodelled_wrench: bool = True
     """Record ``SimResult.unmodelled_wrench`` (the energy balance with the gripper's wrench
     counted needs it). One core call a step (:meth:`Controller.unmodelled_wrench`, about
@@ -148,6 +157,8 @@ class SimResult:
     ``external_wrench``; the energy balance is reported with and without it."""
     unmodelled_tracked: bool = False
     """Whether ``unmodelled_wrench`` was recorded (``SimConfig.unmodelled_wrench``)."""
+    native_loop: bool = False
+    """Whether the run used the native loop (:attr:`SimConfig.native_loop`)."""
     dynamics_native: bool = False
     """Whether the controller's dynamics terms came from the native path
     (:attr:`progauto.dynamics.Dynamics.native`; the same numbers either way on the shipped
@@ -190,6 +201,66 @@ def _initial_configuration(spec: RobotSpec, task: Task) -> NDArray[np.float64]:
             f"(IK error {ik.position_error_m:.3g} m, {ik.angle_error_rad:.3g} rad)"
         )
     return np.asarray(ik.q, dtype=float)
+
+
+def _native_loop(
+    config: SimConfig, dyn: Dynamics, plant: Plant, arrays: dict[str, NDArray[np.float64]], ctrl: Controller
+) -> tuple[Any, str]:
+    """The native loop kernel for this run, or None and why it does not apply."""
+    import os
+
+    import mujoco
+
+    from . import _core
+
+    faults = config.faults
+    why = ""
+    if not hasattr(_core, "_LoopKernel"):
+        why = "this build of progauto._core has no _LoopKernel"
+    elif not dyn.native:
+        why = f"the dynamics run on the Python path ({dyn.native_unavailable})"
+    elif faults.dropped_cycles or faults.dt_jitter or faults.wrench_spike is not None:
+        why = "fault injection (dropped cycles, dt jitter or a wrench spike) runs in the Python loop"
+    elif faults.stale_wrench is not None or faults.torque_limits is not None:
+        why = "fault injection (a stale wrench or torque limits) runs in the Python loop"
+    elif not plant._sensor_ideal:
+        why = "the wrist sensor's noise and filter run in the Python loop"
+    m, d = plant.model, plant.data
+    arm_dof = np.asarray(plant.spec.arm_dof_adr, dtype=int)
+    views = {
+        "qpos": plant._qpos_view,
+        "qvel": plant._qvel_view,
+        "ctrl": plant._ctrl_view,
+        "qfrc_applied": d.qfrc_applied,
+        "qfrc_applied_arm": _contiguous_view(d.qfrc_applied, arm_dof),
+        "qfrc_constraint_arm": _contiguous_view(d.qfrc_constraint, arm_dof),
+        "ee_xpos": plant._ee_xpos,
+        "ee_xmat": plant._ee_xmat,
+        "xipos": d.xipos,
+        **arrays,
+    }
+    if not why and any(v is None for v in views.values()):
+        why = "the arm's joints or motors are not consecutive in MuJoCo's arrays"
+    lib = os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
+    if not why and not os.path.isfile(lib):
+        why = f"no {lib} (the native loop calls MuJoCo's library directly; Linux wheels)"
+    if why:
+        return None, why
+    kernel = _core._LoopKernel(
+        ctrl,
+        dyn._native,
+        m,
+        d,
+        lib,
+        views,
+        None if plant._unit_gear else [float(x) for x in plant._gear],
+        int(plant._ee_body),
+        tuple(plant._gravity_xyz),
+        signal_slices()["segment_ended"].start,
+        bool(config.unmodelled_wrench),
+    )
+    kernel.set_payload(*plant._payload())
+    return kernel, ""
 
 
 def simulate(
@@ -276,6 +347,24 @@ def simulate(
         bar = tqdm(total=steps, desc=description, unit="step", unit_scale=True, leave=False, mininterval=0.5)
     callback = progress if callable(progress) else None
 
+    kernel = None
+    if config.native_loop is not False:
+        arrays = {
+            "person": person,
+            "log_rows": log.rows,
+            "log_time": log.time,
+            "robot_p": robot_p,
+            "robot_q": robot_q,
+            "torques": torques,
+            "ctrl_torques": ctrl_torques,
+            "external": external,
+            "unmodelled": unmodelled,
+        }
+        kernel, why = _native_loop(config, dyn, plant, arrays, ctrl)
+        if kernel is None and config.native_loop:
+            raise ValueError(f"SimConfig.native_loop=True: {why}")
+    kstep = kernel.step if kernel is not None else None
+
     # One step in Idle to tell the controller where the robot is, then start teaching.
     terms = dyn.compute(plant.q, plant.qd)
     ctrl.step_robot(dt, terms.p, terms.quat, np.zeros(6), terms.M, terms.C, terms.J, terms.Jdot, plant.qd, tau)
@@ -303,102 +392,123 @@ def simulate(
         if not teaching and t >= t_teach - 1e-12:
             ctrl.start_teaching(len(task.segments), gripper_closed=bool(has_gripper and config.gripper_closed_at_start))
             teaching = True
-        q = q_view if q_view is not None else plant.q
-        qd = qd_view if qd_view is not None else plant.qd
-        terms = dyn_compute(q, qd)
-        p = terms.p
-        quat = terms.quat
-        v = robot_v[k]
-        np.matmul(terms.J, qd, out=v)
-        w_person = person[k]
-        _, cue = op_step(t, p, quat, v, ctrl.autonomous, w_person)
-        if let_go_at is not None and t >= let_go_at:
-            w_person[:] = 0.0
-            cue = False
-        f_h = plant.wrist_wrench(w_person)
-        if spike is not None:
-            t0, fs, dur = spike
-            if t0 <= t < t0 + dur:
-                f_h = f_h.copy()
-                f_h[0] += fs
-        if stale_at is not None:
-            t0, dur = stale_at
-            if t0 <= t < t0 + dur:
-                if stale is None:
-                    stale = f_h.copy()
-                f_h = stale
-        step_dt = dt
-        if jitter > 0.0:
-            step_dt = dt * (1.0 + float(rng.uniform(-jitter, jitter)))
-            plant.model.opt.timestep = step_dt
-            dts[k] = step_dt
-        ran = False
-        if drop_left > 0:
-            # Lost cycle: the robot repeats the last command, the controller does not run.
-            drop_left -= 1
-            missed += step_dt
+        if kstep is not None:
+            # The native loop (SimConfig.native_loop): the person, then one call; terms
+            # holds the dynamics of the current state (the kernel computed them).
+            v = robot_v[k]
+            np.matmul(terms.J, qd_view, out=v)
+            w_person = person[k]
+            _, cue = op_step(t, terms.p, terms.quat, v, ctrl.autonomous, w_person)
+            if let_go_at is not None and t >= let_go_at:
+                w_person[:] = 0.0
+                cue = False
+            flags = kstep(k, t, dt)
+            if flags & 1:
+                # The goal of the DMP that ran (a re-fit may replace it within this step).
+                seg_dmp = ctrl.segment_dmp(int(log_rows[k, segment_col]))
+                if seg_dmp is not None:
+                    segment_goals.append((k, seg_dmp.goal_position, seg_dmp.goal_orientation))
+            rec_closed = bool(flags & 2)
+            t += dt  # (the Python loop's t += step_dt - dt adds 0.0 here)
+            k_done = k + 1
         else:
-            # The first step at (or, under dt jitter, past) a drop's start time starts it.
-            while next_drop < len(drops) and t >= drops[next_drop][0] - 0.5 * dt:
-                drop_left = max(drop_left, drops[next_drop][1])
-                next_drop += 1
+            # The Python loop.
+            q = q_view if q_view is not None else plant.q
+            qd = qd_view if qd_view is not None else plant.qd
+            terms = dyn_compute(q, qd)
+            p = terms.p
+            quat = terms.quat
+            v = robot_v[k]
+            np.matmul(terms.J, qd, out=v)
+            w_person = person[k]
+            _, cue = op_step(t, p, quat, v, ctrl.autonomous, w_person)
+            if let_go_at is not None and t >= let_go_at:
+                w_person[:] = 0.0
+                cue = False
+            f_h = plant.wrist_wrench(w_person)
+            if spike is not None:
+                t0, fs, dur = spike
+                if t0 <= t < t0 + dur:
+                    f_h = f_h.copy()
+                    f_h[0] += fs
+            if stale_at is not None:
+                t0, dur = stale_at
+                if t0 <= t < t0 + dur:
+                    if stale is None:
+                        stale = f_h.copy()
+                    f_h = stale
+            step_dt = dt
+            if jitter > 0.0:
+                step_dt = dt * (1.0 + float(rng.uniform(-jitter, jitter)))
+                plant.model.opt.timestep = step_dt
+                dts[k] = step_dt
+            ran = False
             if drop_left > 0:
+                # Lost cycle: the robot repeats the last command, the controller does not run.
                 drop_left -= 1
                 missed += step_dt
             else:
-                ctrl_tau = ctrl_torques[k]
-                step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, ctrl_tau, q)
-                missed = 0.0
-                ran = True
-                np.add(ctrl_tau, terms.g, out=tau)
-                if limits:
-                    external_clip[:] = ctrl.clip_wrench
-        if not ran and k > 0:
-            ctrl_torques[k] = ctrl_torques[k - 1]
-        torques[k] = tau
-        # The loop's own arrays, finite by construction (the core's output plus Pinocchio's
-        # g; the operator's validated wrench): the plant's input checks are skipped.
-        plant._step_trusted(tau, w_person)
-        # External wrench on the robot over this step (for the energy balance): the
-        # person's (applied at the tool point), plus every constraint force MuJoCo applied
-        # to the arm's joints (a held object's weight, inertia and contacts through the
-        # weld; joint limits), mapped to the task space with the dynamically consistent
-        # inverse, F = J_bar^T tau = Lambda J M^-1 tau.
-        # (The person's part is added after the loop: external = person + this.)
-        if data.nefc:
-            qc = qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
-            ctrl.task_force(qc, external[k])
-        if limits:
-            # What the torque limits removed is a wrench the controller did not command.
-            external[k, :] += external_clip
-        if track_unmodelled and ran:
-            # What the controller's model does not explain: M qacc + C qdot + g (Pinocchio, at
-            # this step's state; qacc the step's own velocity change over dt, which MuJoCo's
-            # implicit integration of the finger servo makes differ from d.qacc) less every
-            # generalised force accounted for (the command tau_out + g, the person's wrench,
-            # the constraint forces; g cancels); one core call (Controller.unmodelled_wrench).
-            unmodelled_wrench(
-                qd_view if qd_view is not None else plant.qd,
-                step_dt,
-                qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof],
-                (qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]) if data.nefc else None,
-                unmodelled[k],
-            )
-        # (SignalLog.append, inlined; the log's length is set after the loop.)
-        row = log_rows[k]
-        ctrl.record_into(row)
-        log_time[k] = t
-        if row[ended_col] > 0.5:
-            # The goal of the DMP that ran (a re-fit may replace it within this step).
-            seg_dmp = ctrl.segment_dmp(int(row[segment_col]))
-            if seg_dmp is not None:
-                segment_goals.append((k, seg_dmp.goal_position, seg_dmp.goal_orientation))
-        t += step_dt - dt
-        robot_p[k] = p
-        robot_q[k] = quat
-        t += dt
-        k_done = k + 1
-        rec_closed = ctrl.gripper_closed
+                # The first step at (or, under dt jitter, past) a drop's start time starts it.
+                while next_drop < len(drops) and t >= drops[next_drop][0] - 0.5 * dt:
+                    drop_left = max(drop_left, drops[next_drop][1])
+                    next_drop += 1
+                if drop_left > 0:
+                    drop_left -= 1
+                    missed += step_dt
+                else:
+                    ctrl_tau = ctrl_torques[k]
+                    step_robot(step_dt + missed, p, quat, f_h, terms.M, terms.C, terms.J, terms.Jdot, qd, ctrl_tau, q)
+                    missed = 0.0
+                    ran = True
+                    np.add(ctrl_tau, terms.g, out=tau)
+                    if limits:
+                        external_clip[:] = ctrl.clip_wrench
+            if not ran and k > 0:
+                ctrl_torques[k] = ctrl_torques[k - 1]
+            torques[k] = tau
+            # The loop's own arrays, finite by construction (the core's output plus Pinocchio's
+            # g; the operator's validated wrench): the plant's input checks are skipped.
+            plant._step_trusted(tau, w_person)
+            # External wrench on the robot over this step (for the energy balance): the
+            # person's (applied at the tool point), plus every constraint force MuJoCo applied
+            # to the arm's joints (a held object's weight, inertia and contacts through the
+            # weld; joint limits), mapped to the task space with the dynamically consistent
+            # inverse, F = J_bar^T tau = Lambda J M^-1 tau.
+            # (The person's part is added after the loop: external = person + this.)
+            if data.nefc:
+                qc = qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
+                ctrl.task_force(qc, external[k])
+            if limits:
+                # What the torque limits removed is a wrench the controller did not command.
+                external[k, :] += external_clip
+            if track_unmodelled and ran:
+                # What the controller's model does not explain: M qacc + C qdot + g (Pinocchio, at
+                # this step's state; qacc the step's own velocity change over dt, which MuJoCo's
+                # implicit integration of the finger servo makes differ from d.qacc) less every
+                # generalised force accounted for (the command tau_out + g, the person's wrench,
+                # the constraint forces; g cancels); one core call (Controller.unmodelled_wrench).
+                unmodelled_wrench(
+                    qd_view if qd_view is not None else plant.qd,
+                    step_dt,
+                    qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof],
+                    (qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]) if data.nefc else None,
+                    unmodelled[k],
+                )
+            # (SignalLog.append, inlined; the log's length is set after the loop.)
+            row = log_rows[k]
+            ctrl.record_into(row)
+            log_time[k] = t
+            if row[ended_col] > 0.5:
+                # The goal of the DMP that ran (a re-fit may replace it within this step).
+                seg_dmp = ctrl.segment_dmp(int(row[segment_col]))
+                if seg_dmp is not None:
+                    segment_goals.append((k, seg_dmp.goal_position, seg_dmp.goal_orientation))
+            t += step_dt - dt
+            robot_p[k] = p
+            robot_q[k] = quat
+            t += dt
+            k_done = k + 1
+            rec_closed = ctrl.gripper_closed
         if teaching and has_gripper and rec_closed != plant.gripper_closed:
             if rec_closed:
                 plant.close()
@@ -418,6 +528,8 @@ def simulate(
                 if feeder_slot is not None and released is not None and len(objects) > 1:
                     nxt = objects[(objects.index(released) + 1) % len(objects)]
                     plant.set_object_pose(nxt, feeder_slot)
+            if kernel is not None:
+                kernel.set_payload(*plant._payload())
         if cue:
             try:
                 ctrl.cue()
@@ -466,6 +578,7 @@ def simulate(
         step_dt=dts[:k_done],
         unmodelled_wrench=unmodelled[:k_done],
         unmodelled_tracked=track_unmodelled,
+        native_loop=kernel is not None,
         dynamics_native=dyn.native,
     )
 

@@ -7,6 +7,7 @@ use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyTuple, PyType};
 
+mod loop_kernel;
 mod native_dynamics;
 
 use progauto_core as core;
@@ -1574,6 +1575,51 @@ impl PyController {
         q_joint: Option<&SVector<f64, N>>,
         tau_out: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
+        // Check the output array before the state changes.
+        let mut rw = out_array(py, tau_out, "tau_out", N)?;
+        let applied = self.robot_step_torque(py, dt, p, q, f_h, x, q_joint)?;
+        fill(&mut rw, applied.as_slice());
+        Ok(())
+    }
+
+    /// `J_bar^T tau` with the task space of the last `step_robot` (`task_force`); zero
+    /// before the first, or when `N` is not that step's number of joints.
+    fn task_force_of<const N: usize>(&self, tau: &SVector<f64, N>) -> Vector6<f64> {
+        match (N, &self.last_ts6, &self.last_ts7) {
+            (6, Some(ts), _) => {
+                ts.task_force(&SVector::<f64, 6>::from_column_slice(tau.as_slice()))
+            }
+            (7, None, Some(ts)) => {
+                ts.task_force(&SVector::<f64, 7>::from_column_slice(tau.as_slice()))
+            }
+            _ => Vector6::zeros(),
+        }
+    }
+
+    /// `unmodelled_wrench` of finite inputs (`q_dot_next` 7 entries, n used); zero before
+    /// the first `step_robot`.
+    fn unmodelled_of(&self, qn: &[f64; 7], dt: f64, other: &[[f64; 7]; 2]) -> Vector6<f64> {
+        let lj = &self.last_joint;
+        match (&self.last_ts6, &self.last_ts7) {
+            (Some(ts), _) => ts.task_force(&lj.residual::<6>(qn, dt, other)),
+            (None, Some(ts)) => ts.task_force(&lj.residual::<7>(qn, dt, other)),
+            (None, None) => Vector6::zeros(),
+        }
+    }
+
+    /// `step_robot` without its output array: the applied joint torque (after the torque
+    /// limits, gravity compensation excluded). Also the step of `loop_kernel`.
+    #[allow(clippy::too_many_arguments)]
+    fn robot_step_torque<const N: usize>(
+        &mut self,
+        py: Python<'_>,
+        dt: f64,
+        p: Vector3<f64>,
+        q: Quat,
+        f_h: Vector6<f64>,
+        x: &JointInputs<N>,
+        q_joint: Option<&SVector<f64, N>>,
+    ) -> PyResult<SVector<f64, N>> {
         let ts = core::taskspace::task_space(&x.m, &x.c, &x.j, &x.jd, &x.qd, self.inner.params())
             .map_err(|e| to_py(py, e))?;
         let m = Measurement {
@@ -1585,8 +1631,6 @@ impl PyController {
             c_x: ts.c_x,
         };
         core::controller::check_measurement(dt, &m).map_err(|e| to_py(py, e))?;
-        // Check the output array before the state changes.
-        let mut rw = out_array(py, tau_out, "tau_out", N)?;
         let out = *self.inner.step(dt, &m).map_err(|e| to_py(py, e))?;
         let rest = match (self.posture, q_joint) {
             (Some((r, n)), Some(_)) if n == N => {
@@ -1634,8 +1678,7 @@ impl PyController {
             self.last_ts6 = None;
         }
         self.last_joint.set(x, &applied);
-        fill(&mut rw, applied.as_slice());
-        Ok(())
+        Ok(applied)
     }
 }
 
@@ -1883,15 +1926,15 @@ impl PyController {
         out: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Option<Bound<'py, PyArray1<f64>>>> {
         let f: Vector6<f64> = match (&self.last_ts6, &self.last_ts7) {
-            (Some(ts), _) => {
+            (Some(_), _) => {
                 let mut t = SVector::<f64, 6>::zeros();
                 read_vec(py, tau, "tau", t.as_mut_slice())?;
-                ts.task_force(&t)
+                self.task_force_of(&t)
             }
-            (None, Some(ts)) => {
+            (None, Some(_)) => {
                 let mut t = SVector::<f64, 7>::zeros();
                 read_vec(py, tau, "tau", t.as_mut_slice())?;
-                ts.task_force(&t)
+                self.task_force_of(&t)
             }
             (None, None) => {
                 return Err(raise(
@@ -1966,11 +2009,7 @@ impl PyController {
                 core::error::check_finite(name, &dst[..n]).map_err(|e| to_py(py, e))?;
             }
         }
-        let f: Vector6<f64> = match (&self.last_ts6, &self.last_ts7) {
-            (Some(ts), _) => ts.task_force(&lj.residual::<6>(&qn, dt, &other)),
-            (None, Some(ts)) => ts.task_force(&lj.residual::<7>(&qn, dt, &other)),
-            (None, None) => return Err(no_step()),
-        };
+        let f = self.unmodelled_of(&qn, dt, &other);
         match out {
             Some(o) => {
                 write_out(py, o, "out", f.as_slice())?;
@@ -2325,6 +2364,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyStepRecord>()?;
     m.add_class::<PyTaskSpace>()?;
     m.add_class::<native_dynamics::PyPinocchioTerms>()?;
+    m.add_class::<loop_kernel::PyLoopKernel>()?;
     m.add("NATIVE_DYNAMICS", native_dynamics::NATIVE_DYNAMICS)?;
     m.add_function(wrap_pyfunction!(task_space, m)?)?;
     m.add_function(wrap_pyfunction!(storage_rate, m)?)?;

@@ -235,7 +235,74 @@ impl PyPinocchioTerms {
     }
 }
 
+/// Read-only views of a `PinocchioTerms`' outputs (row-major), for `loop_kernel`.
+pub(crate) struct TermsView<'a> {
+    pub m: &'a [f64],
+    pub c: &'a [f64],
+    pub g: &'a [f64],
+    pub j: &'a [f64],
+    pub jdot: &'a [f64],
+    pub p: &'a [f64],
+    pub quat: &'a [f64],
+}
+
 impl PyPinocchioTerms {
+    /// Number of joints.
+    pub(crate) fn joints(&self) -> usize {
+        self.n
+    }
+
+    /// `compute` from slices of n numbers (the loop kernel's MuJoCo state).
+    pub(crate) fn compute_slices(&mut self, py: Python<'_>, q: &[f64], qd: &[f64]) -> PyResult<()> {
+        self.q.copy_from_slice(&q[..self.n]);
+        self.qd.copy_from_slice(&qd[..self.n]);
+        check_finite_arg(py, "q", &self.q)?;
+        check_finite_arg(py, "qd", &self.qd)?;
+        self.run(py)
+    }
+
+    /// The outputs of the last `compute`, checked intact as in `run`.
+    pub(crate) fn arrays<'a>(&'a self, py: Python<'a>) -> PyResult<TermsView<'a>> {
+        self.check_intact(py)?;
+        // SAFETY: the GIL is held while the views live (`py`); the arrays are this
+        // object's, C-contiguous float64 of the lengths just checked, and nothing writes
+        // them while `&self` is borrowed (`run` needs `&mut self`).
+        unsafe {
+            Ok(TermsView {
+                m: self.m.bind(py).as_slice()?,
+                c: self.c.bind(py).as_slice()?,
+                g: self.g.bind(py).as_slice()?,
+                j: self.j.bind(py).as_slice()?,
+                jdot: self.jdot.bind(py).as_slice()?,
+                p: self.p.bind(py).as_slice()?,
+                quat: self.quat.bind(py).as_slice()?,
+            })
+        }
+    }
+
+    fn check_intact(&self, py: Python<'_>) -> PyResult<()> {
+        let n = self.n;
+        let intact = [
+            (self.m.bind(py).as_untyped(), n * n),
+            (self.c.bind(py).as_untyped(), n * n),
+            (self.g.bind(py).as_untyped(), n),
+            (self.j.bind(py).as_untyped(), 6 * n),
+            (self.jdot.bind(py).as_untyped(), 6 * n),
+            (self.p.bind(py).as_untyped(), 3),
+            (self.quat.bind(py).as_untyped(), 4),
+        ]
+        .iter()
+        .all(|(a, len)| a.len() == *len && a.is_c_contiguous());
+        if !intact {
+            return Err(raise(
+                py,
+                "StateError",
+                "PinocchioTerms: an output array was resized or replaced by a view".into(),
+            ));
+        }
+        Ok(())
+    }
+
     #[cfg(native_dynamics)]
     #[allow(clippy::too_many_arguments)]
     fn make(
@@ -321,7 +388,6 @@ impl PyPinocchioTerms {
 
     #[cfg(native_dynamics)]
     fn run(&mut self, py: Python<'_>) -> PyResult<()> {
-        let n = self.n;
         let (m, c, g, j, jdot, p, quat) = (
             self.m.bind(py),
             self.c.bind(py),
@@ -333,24 +399,7 @@ impl PyPinocchioTerms {
         );
         // The arrays are this object's, but a caller can still resize one in place
         // (`ndarray.resize(refcheck=False)`): checked on every call, a few ns each.
-        let intact = [
-            (m.as_untyped(), n * n),
-            (c.as_untyped(), n * n),
-            (g.as_untyped(), n),
-            (j.as_untyped(), 6 * n),
-            (jdot.as_untyped(), 6 * n),
-            (p.as_untyped(), 3),
-            (quat.as_untyped(), 4),
-        ]
-        .iter()
-        .all(|(a, len)| a.len() == *len && a.is_c_contiguous());
-        if !intact {
-            return Err(raise(
-                py,
-                "StateError",
-                "PinocchioTerms: an output array was resized or replaced by a view".into(),
-            ));
-        }
+        self.check_intact(py)?;
         // SAFETY: the GIL is held for the whole call; the seven arrays are C-contiguous
         // float64 of the lengths checked above, and pa_pin_compute writes exactly n n,
         // n n, n, 6 n, 6 n, 3 and 4 numbers into them and reads n from q and qd.

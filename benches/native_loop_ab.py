@@ -1,0 +1,140 @@
+"""The closed loop with the native loop kernel and with the Python loop, alternating, and
+where the native loop's step goes.
+
+Usage: ``python benches/native_loop_ab.py [--runs 6] [--duration 15]``
+
+1. ``--runs`` pairs of ``simulate(pick_and_place_task(), SimConfig(seed=0, duration_s=D,
+   native_loop=...))`` with ``native_loop=True`` and ``False`` (both on the native
+   dynamics path), alternating (native, python, native, ...) so that a drift of the
+   machine's speed hits both alike. The two runs of a pair are the same run to the last
+   bit (``tests/test_native_loop.py``); only the time differs. Microseconds per 1 ms step
+   (``SimResult.wall_time_s`` over the steps) per run, median and range of each.
+2. One ``--duration`` run of the native loop with its two Python calls a step timed by
+   ``perf_counter_ns`` (``Operator.step``, the simulated person, and
+   ``_LoopKernel.step``, everything else of the step in one native call), the rest of the
+   loop body, and MuJoCo's own ``mj_step`` timer (``data.timer[mjTIMER_STEP]``), which
+   is part of ``_LoopKernel.step``.
+
+Writes ``benches/results/native_loop_ab.json``. Nothing here asserts on a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from typing import Any
+
+import numpy as np
+
+
+def split(task: Any, spec: Any, duration: float) -> dict[str, Any]:
+    import mujoco
+
+    from progauto import sim
+
+    ns: dict[str, list[int]] = {"Operator.step": [], "_LoopKernel.step": []}
+    pc = time.perf_counter_ns
+
+    def timed(fn: Any, key: str) -> Any:
+        rec = ns[key].append
+
+        def f(*a: Any) -> Any:
+            t0 = pc()
+            try:
+                return fn(*a)
+            finally:
+                rec(pc() - t0)
+
+        return f
+
+    class TimedOperator(sim.Operator):  # type: ignore[misc, valid-type]
+        step = timed(sim.Operator.step, "Operator.step")
+
+    class Kernel:
+        """Passes set_payload through and times step."""
+
+        def __init__(self, k: Any) -> None:
+            self.step = timed(k.step, "_LoopKernel.step")
+            self.set_payload = k.set_payload
+
+    plants: list[Any] = []
+
+    class KeptPlant(sim.Plant):  # type: ignore[misc, valid-type]
+        def __init__(self, *a: Any, **k: Any) -> None:
+            super().__init__(*a, **k)
+            plants.append(self)
+
+    real = (sim.Operator, sim.Plant, sim._native_loop)
+
+    def native_loop(*a: Any) -> tuple[Any, str]:
+        k, why = real[2](*a)
+        return (Kernel(k) if k is not None else None), why
+
+    sim.Operator, sim.Plant, sim._native_loop = TimedOperator, KeptPlant, native_loop  # type: ignore[misc, assignment]
+    try:
+        res = sim.simulate(task, sim.SimConfig(seed=0, duration_s=duration, robot=spec, native_loop=True))
+    finally:
+        sim.Operator, sim.Plant, sim._native_loop = real  # type: ignore[misc]
+    steps = len(res.log)
+    loop_us = res.wall_time_s * 1e6 / steps
+    parts = {k: float(np.sum(v)) / steps / 1e3 for k, v in ns.items()}
+    medians = {k: float(np.median(v)) / 1e3 for k, v in ns.items()}
+    tm = plants[-1].data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)]
+    return {
+        "duration_s": duration,
+        "us_per_step": loop_us,
+        "parts_us_per_step": parts,
+        "parts_median_us": medians,
+        "rest_us_per_step": loop_us - sum(parts.values()),
+        "mujoco_step_us": float(tm.duration) / max(int(tm.number), 1) * 1e6,
+    }
+
+
+def main() -> None:
+    import _common as common
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--runs", type=int, default=6)
+    ap.add_argument("--duration", type=float, default=15.0)
+    args = ap.parse_args()
+    from progauto import scenarios, sim
+    from progauto.robot import load_robot
+
+    spec = load_robot(None)
+    task = scenarios.pick_and_place_task(spec)
+
+    def run(native: bool):  # type: ignore[no-untyped-def]
+        def once():  # type: ignore[no-untyped-def]
+            res = sim.simulate(task, sim.SimConfig(seed=0, duration_s=args.duration, robot=spec, native_loop=native))
+            assert res.native_loop is native
+            return res
+
+        return once
+
+    us = common.alternate(args.runs, [("native", run(True)), ("python", run(False))])
+    info = common.machine_info()
+    common.print_machine(info)
+    out: dict[str, Any] = {
+        "machine": info,
+        "runs": args.runs,
+        "duration_s": args.duration,
+        "load_average": common.load_average(),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }
+    common.summarise_alternating(us, "closed loop,", out)
+    sp = split(task, spec, args.duration)
+    out["native_split"] = sp
+    print(f"native loop, one {args.duration:g} s run: {sp['us_per_step']:.1f} us a step")
+    for k, v in sp["parts_us_per_step"].items():
+        print(f"  {k:18s} {v:6.1f} us (median {sp['parts_median_us'][k]:.1f})")
+    print(f"  {'the rest':18s} {sp['rest_us_per_step']:6.1f} us (loop body: J @ qd, events, timing)")
+    print(f"  MuJoCo's mj_step (in _LoopKernel.step): {sp['mujoco_step_us']:.1f} us")
+    path = common.RESULTS_DIR / "native_loop_ab.json"
+    path.parent.mkdir(exist_ok=True)
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {path}")
+
+
+if __name__ == "__main__":
+    main()

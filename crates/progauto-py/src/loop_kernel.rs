@@ -1,0 +1,575 @@
+//! `_LoopKernel`: the plant-and-controller half of one step of `progauto.sim.simulate`'s
+//! closed loop in one call, for the loop's default configuration (no fault injection, a
+//! noiseless, unfiltered wrist sensor, the native dynamics path).
+//!
+//! Per step k, exactly what the Python loop does between the simulated person's step and
+//! the loop's event handling, with the same arithmetic in the same order:
+//!
+//! 1. the wrist sensor `F_h = w_P + w_obj - w_tare` (`Plant.wrist_wrench`),
+//! 2. `Controller.step_robot` with the dynamics terms of the current state,
+//! 3. `tau = tau_ctrl + g` into MuJoCo's `ctrl`, `mj_applyFT` of the person's wrench,
+//!    `mj_step2`, `mj_step1` (`Plant._step_trusted`, `cpp/mujoco_step.cpp`),
+//! 4. the constraint forces on the arm mapped to the task space (`Controller.task_force`)
+//!    and the unmodelled wrench (`Controller.unmodelled_wrench`),
+//! 5. the log row (`Controller.record_into`), the time, pose and torques of step k,
+//! 6. the dynamics terms of the new state, for the next step (`Dynamics.compute`).
+//!
+//! The person (`Operator.step`, which also fills the person's row k), `v = J q_dot`
+//! (numpy's matmul, for its exact bits) and every event (gripper, cues, fits, progress)
+//! stay in Python. No formula is written here a second time except the wrist sensor's
+//! dozen lines, which must match `Plant.wrist_wrench` bit for bit (tests/test_sim.py
+//! compares whole runs of both loops).
+//!
+//! Private (`progauto._core._LoopKernel`): progauto.sim builds it from its own arrays.
+
+use std::os::raw::{c_int, c_void};
+
+use nalgebra::{SMatrix, SVector, Vector3, Vector4, Vector6};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+
+use super::native_dynamics::PyPinocchioTerms;
+use super::{check_finite_arg, pack, raise, shape_error, signal_len, JointInputs, PyController};
+
+type StepFn = unsafe extern "C" fn(*const c_void, *mut c_void);
+type ApplyFtFn = unsafe extern "C" fn(
+    *const c_void,
+    *mut c_void,
+    *const f64,
+    *const f64,
+    *const f64,
+    c_int,
+    *mut f64,
+);
+
+#[cfg(native_dynamics)]
+extern "C" {
+    #[allow(clippy::too_many_arguments)]
+    fn pa_mj_step(
+        step1: StepFn,
+        step2: StepFn,
+        apply_ft: ApplyFtFn,
+        m: *const c_void,
+        d: *mut c_void,
+        wrench: *const f64,
+        point: *const f64,
+        body: c_int,
+        qfrc_target: *mut f64,
+    ) -> c_int;
+}
+
+/// A C-contiguous float64 array of a fixed shape, kept alive by this reference.
+struct Arr {
+    obj: Py<PyAny>,
+    len: usize,
+}
+
+impl Arr {
+    fn new(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyResult<Self> {
+        let ok = match shape.len() {
+            1 => obj
+                .cast::<PyArray1<f64>>()
+                .map(|a| a.shape() == shape && a.is_c_contiguous() && a.try_readwrite().is_ok())
+                .unwrap_or(false),
+            _ => obj
+                .cast::<PyArray2<f64>>()
+                .map(|a| a.shape() == shape && a.is_c_contiguous() && a.try_readwrite().is_ok())
+                .unwrap_or(false),
+        };
+        if !ok {
+            return Err(shape_error(
+                py,
+                format!("_LoopKernel: `{name}` must be a writable C-contiguous float64 array of shape {shape:?}"),
+            ));
+        }
+        Ok(Self {
+            obj: obj.clone().unbind(),
+            len: shape.iter().product(),
+        })
+    }
+
+    /// The data pointer, after checking that the array still has its shape (a caller can
+    /// resize an array it owns in place).
+    fn ptr(&self, py: Python<'_>) -> PyResult<*mut f64> {
+        let b = self.obj.bind(py);
+        let (len, contiguous, data) = match b.cast::<PyArray1<f64>>() {
+            Ok(a) => (a.len(), a.is_c_contiguous(), a.data()),
+            Err(_) => match b.cast::<PyArray2<f64>>() {
+                Ok(a) => (a.len(), a.is_c_contiguous(), a.data()),
+                Err(_) => (0, false, std::ptr::null_mut()),
+            },
+        };
+        if len != self.len || !contiguous {
+            return Err(raise(
+                py,
+                "StateError",
+                "_LoopKernel: an array was resized or replaced".into(),
+            ));
+        }
+        Ok(data)
+    }
+}
+
+#[pyclass(module = "progauto._core", name = "_LoopKernel", unsendable)]
+pub struct PyLoopKernel {
+    ctrl: Py<PyController>,
+    terms: Py<PyPinocchioTerms>,
+    /// MjModel and MjData (kept alive; their addresses below).
+    _mj: (Py<PyAny>, Py<PyAny>),
+    m: *const c_void,
+    d: *mut c_void,
+    step1: StepFn,
+    step2: StepFn,
+    apply_ft: ApplyFtFn,
+    n: usize,
+    // MuJoCo's arrays (views of MjData / MjModel).
+    qpos: Arr,
+    qvel: Arr,
+    ctrl_arm: Arr,
+    gear: Option<Vec<f64>>,
+    qfrc_applied: Arr,
+    qapp_arm: Arr,
+    qc_arm: Arr,
+    ee_xpos: Arr,
+    ee_xmat: Arr,
+    xipos: Arr,
+    ee_body: c_int,
+    gravity: [f64; 3],
+    // The payload (Plant's held object and tare).
+    held: Option<(usize, f64)>,
+    tare_mass: f64,
+    tare_com: [f64; 3],
+    // The loop's result arrays, (steps + 1) rows.
+    rows: usize,
+    person: Arr,
+    log_rows: Arr,
+    log_time: Arr,
+    robot_p: Arr,
+    robot_q: Arr,
+    torques: Arr,
+    ctrl_torques: Arr,
+    external: Arr,
+    unmodelled: Option<Arr>,
+    ended_col: usize,
+    scratch: Vec<f64>,
+}
+
+/// An integer attribute of a Python object.
+fn int_attr(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+    obj.getattr(name)?.extract()
+}
+
+/// The address of a function of the loaded libmujoco, by name.
+fn mj_fn(lib: &Bound<'_, PyAny>, ctypes: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
+    let f = lib.getattr(name)?;
+    let vp = ctypes.getattr("c_void_p")?;
+    let addr: Option<usize> = ctypes
+        .call_method1("cast", (f, vp))?
+        .getattr("value")?
+        .extract()?;
+    addr.filter(|a| *a != 0).ok_or_else(|| {
+        pyo3::exceptions::PyRuntimeError::new_err(format!("libmujoco has no function {name}"))
+    })
+}
+
+#[pymethods]
+impl PyLoopKernel {
+    /// Built by ``progauto.sim`` only. ``views`` is a dict of the arrays named in the code
+    /// (MuJoCo's and the loop's); ``lib_path`` the libmujoco the ``mujoco`` package loaded.
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (controller, terms, model, data, lib_path, views, gear, ee_body, gravity, ended_col, track_unmodelled))]
+    fn new(
+        py: Python<'_>,
+        controller: Py<PyController>,
+        terms: Py<PyPinocchioTerms>,
+        model: &Bound<'_, PyAny>,
+        data: &Bound<'_, PyAny>,
+        lib_path: &str,
+        views: &Bound<'_, pyo3::types::PyDict>,
+        gear: Option<Vec<f64>>,
+        ee_body: i32,
+        gravity: [f64; 3],
+        ended_col: usize,
+        track_unmodelled: bool,
+    ) -> PyResult<Self> {
+        if !super::native_dynamics::NATIVE_DYNAMICS {
+            return Err(raise(
+                py,
+                "StateError",
+                "_LoopKernel needs the native dynamics path".into(),
+            ));
+        }
+        for (obj, class) in [(model, "MjModel"), (data, "MjData")] {
+            let t = obj.get_type();
+            let name = t.name()?.to_string();
+            let module = t.module()?.to_string();
+            if name != class || !module.starts_with("mujoco") {
+                return Err(shape_error(
+                    py,
+                    format!("_LoopKernel: expected a mujoco {class}, got {module}.{name}"),
+                ));
+            }
+        }
+        let n = terms.borrow(py).joints();
+        if n != 6 && n != 7 {
+            return Err(shape_error(
+                py,
+                format!("_LoopKernel: arms of 6 or 7 joints, got {n}"),
+            ));
+        }
+        let nv = int_attr(model, "nv")?;
+        let nbody = int_attr(model, "nbody")?;
+        let m_addr = int_attr(model, "_address")?;
+        let d_addr = int_attr(data, "_address")?;
+        // The library the mujoco package loaded (RTLD_NOLOAD: never a second copy).
+        let ctypes = py.import("ctypes")?;
+        let os = py.import("os")?;
+        let mode: i64 = os.getattr("RTLD_NOLOAD")?.extract::<i64>()?
+            | os.getattr("RTLD_NOW")?.extract::<i64>()?;
+        let kwargs = pyo3::types::PyDict::new(py);
+        kwargs.set_item("mode", mode)?;
+        let lib = ctypes.getattr("CDLL")?.call((lib_path,), Some(&kwargs))?;
+        let lib_version: i64 = lib.getattr("mj_version")?.call0()?.extract()?;
+        let py_version: i64 = py
+            .import("mujoco")?
+            .getattr("mj_version")?
+            .call0()?
+            .extract()?;
+        if lib_version != py_version {
+            return Err(raise(
+                py,
+                "StateError",
+                format!("_LoopKernel: {lib_path} is MuJoCo {lib_version}, the mujoco package {py_version}"),
+            ));
+        }
+        let (s1, s2, ft) = (
+            mj_fn(&lib, &ctypes, "mj_step1")?,
+            mj_fn(&lib, &ctypes, "mj_step2")?,
+            mj_fn(&lib, &ctypes, "mj_applyFT")?,
+        );
+        let view = |name: &str, shape: &[usize]| -> PyResult<Arr> {
+            let obj = views
+                .get_item(name)?
+                .ok_or_else(|| shape_error(py, format!("_LoopKernel: `views` has no `{name}`")))?;
+            Arr::new(py, &obj, name, shape)
+        };
+        let person = views
+            .get_item("person")?
+            .ok_or_else(|| shape_error(py, "_LoopKernel: `views` has no `person`".into()))?;
+        let rows: usize = person.getattr("shape")?.get_item(0)?.extract()?;
+        let nsig = signal_len();
+        if ended_col >= nsig {
+            return Err(shape_error(
+                py,
+                format!("_LoopKernel: ended_col {ended_col} >= {nsig}"),
+            ));
+        }
+        if let Some(g) = &gear {
+            if g.len() != n || g.iter().any(|v| !v.is_finite() || *v == 0.0) {
+                return Err(shape_error(
+                    py,
+                    "_LoopKernel: `gear` must be n finite non-zero numbers".into(),
+                ));
+            }
+        }
+        if ee_body < 0 || ee_body as usize >= nbody {
+            return Err(shape_error(
+                py,
+                format!("_LoopKernel: body {ee_body} not in 0..{nbody}"),
+            ));
+        }
+        Ok(Self {
+            ctrl: controller,
+            terms,
+            _mj: (model.clone().unbind(), data.clone().unbind()),
+            m: m_addr as *const c_void,
+            d: d_addr as *mut c_void,
+            // SAFETY: the addresses of mj_step1, mj_step2 and mj_applyFT in the loaded
+            // libmujoco, whose C signatures these types are (mujoco.h).
+            step1: unsafe { std::mem::transmute::<usize, StepFn>(s1) },
+            step2: unsafe { std::mem::transmute::<usize, StepFn>(s2) },
+            apply_ft: unsafe { std::mem::transmute::<usize, ApplyFtFn>(ft) },
+            n,
+            qpos: view("qpos", &[n])?,
+            qvel: view("qvel", &[n])?,
+            ctrl_arm: view("ctrl", &[n])?,
+            gear,
+            qfrc_applied: view("qfrc_applied", &[nv])?,
+            qapp_arm: view("qfrc_applied_arm", &[n])?,
+            qc_arm: view("qfrc_constraint_arm", &[n])?,
+            ee_xpos: view("ee_xpos", &[3])?,
+            ee_xmat: view("ee_xmat", &[9])?,
+            xipos: view("xipos", &[nbody, 3])?,
+            ee_body,
+            gravity,
+            held: None,
+            tare_mass: 0.0,
+            tare_com: [0.0; 3],
+            rows,
+            person: view("person", &[rows, 6])?,
+            log_rows: view("log_rows", &[rows, nsig])?,
+            log_time: view("log_time", &[rows])?,
+            robot_p: view("robot_p", &[rows, 3])?,
+            robot_q: view("robot_q", &[rows, 4])?,
+            torques: view("torques", &[rows, n])?,
+            ctrl_torques: view("ctrl_torques", &[rows, n])?,
+            external: view("external", &[rows, 6])?,
+            unmodelled: if track_unmodelled {
+                Some(view("unmodelled", &[rows, 6])?)
+            } else {
+                None
+            },
+            ended_col,
+            scratch: vec![0.0; nsig],
+        })
+    }
+
+    /// The payload as ``Plant`` has it after ``close``/``open``/``tare``: the held body
+    /// (-1 for none) and its mass (kg), the tared mass (kg) and centre of mass in the tool
+    /// frame (m).
+    fn set_payload(
+        &mut self,
+        body: i64,
+        mass: f64,
+        tare_mass: f64,
+        tare_com: [f64; 3],
+    ) -> PyResult<()> {
+        let nbody = self.xipos.len / 3;
+        self.held = if body < 0 {
+            None
+        } else if (body as usize) < nbody {
+            Some((body as usize, mass))
+        } else {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "_LoopKernel.set_payload: body {body} not in 0..{nbody}"
+            )));
+        };
+        self.tare_mass = tare_mass;
+        self.tare_com = tare_com;
+        Ok(())
+    }
+
+    /// Step ``k`` at time ``t`` with control period ``dt``; the person's wrench is row k of
+    /// ``views["person"]``. Returns flags: 1 the segment ended (the log row's
+    /// ``segment_ended``), 2 the controller's gripper command is closed.
+    fn step(&mut self, py: Python<'_>, k: usize, t: f64, dt: f64) -> PyResult<u32> {
+        if k >= self.rows {
+            return Err(pyo3::exceptions::PyIndexError::new_err(format!(
+                "_LoopKernel.step: k = {k} >= {} rows",
+                self.rows
+            )));
+        }
+        match self.n {
+            6 => self.step_n::<6>(py, k, t, dt),
+            _ => self.step_n::<7>(py, k, t, dt),
+        }
+    }
+}
+
+/// Copies an (r, c) row-major block into a column-major buffer.
+fn col_major(src: &[f64], rows: usize, cols: usize, dst: &mut [f64]) {
+    for c in 0..cols {
+        for r in 0..rows {
+            dst[c * rows + r] = src[r * cols + c];
+        }
+    }
+}
+
+impl PyLoopKernel {
+    fn step_n<const N: usize>(
+        &mut self,
+        py: Python<'_>,
+        k: usize,
+        t: f64,
+        dt: f64,
+    ) -> PyResult<u32> {
+        let qpos = self.qpos.ptr(py)?;
+        let qvel = self.qvel.ptr(py)?;
+        let person = self.person.ptr(py)?;
+        // SAFETY (every raw read and write below): the GIL is held for the whole call; each
+        // pointer is the data of a live C-contiguous float64 array of the length checked
+        // by `Arr::ptr`, and offsets stay inside it (k < rows, checked by `step`).
+        let mut q = SVector::<f64, N>::zeros();
+        let mut x = JointInputs::<N> {
+            m: SMatrix::zeros(),
+            c: SMatrix::zeros(),
+            j: SMatrix::zeros(),
+            jd: SMatrix::zeros(),
+            qd: SVector::zeros(),
+        };
+        let (p, quat, g);
+        unsafe {
+            q.as_mut_slice()
+                .copy_from_slice(std::slice::from_raw_parts(qpos, N));
+            x.qd.as_mut_slice()
+                .copy_from_slice(std::slice::from_raw_parts(qvel, N));
+        }
+        {
+            let terms = self.terms.borrow(py);
+            let a = terms.arrays(py)?;
+            col_major(a.m, N, N, x.m.as_mut_slice());
+            col_major(a.c, N, N, x.c.as_mut_slice());
+            col_major(a.j, 6, N, x.j.as_mut_slice());
+            col_major(a.jdot, 6, N, x.jd.as_mut_slice());
+            p = Vector3::from_column_slice(a.p);
+            quat = Vector4::from_column_slice(a.quat);
+            g = SVector::<f64, N>::from_column_slice(a.g);
+        }
+        // SAFETY: as above.
+        let w_person: [f64; 6] = unsafe {
+            let mut w = [0.0; 6];
+            w.copy_from_slice(std::slice::from_raw_parts(person.add(6 * k), 6));
+            w
+        };
+        let f_h = self.wrist(py, &w_person)?;
+
+        let mut ctrl = self.ctrl.borrow_mut(py);
+        let tau_ctrl = ctrl.robot_step_torque::<N>(py, dt, p, quat, f_h, &x, Some(&q))?;
+        let tau = tau_ctrl + g;
+        // SAFETY: as above.
+        unsafe {
+            let row = |a: &Arr, cols: usize| -> PyResult<*mut f64> { Ok(a.ptr(py)?.add(cols * k)) };
+            std::ptr::copy_nonoverlapping(tau_ctrl.as_ptr(), row(&self.ctrl_torques, N)?, N);
+            std::ptr::copy_nonoverlapping(tau.as_ptr(), row(&self.torques, N)?, N);
+            std::ptr::copy_nonoverlapping(p.as_ptr(), row(&self.robot_p, 3)?, 3);
+            std::ptr::copy_nonoverlapping(quat.as_ptr(), row(&self.robot_q, 4)?, 4);
+            *self.log_time.ptr(py)?.add(k) = t;
+
+            // The plant (Plant._step_trusted).
+            let ctrl_arm = self.ctrl_arm.ptr(py)?;
+            match &self.gear {
+                None => std::ptr::copy_nonoverlapping(tau.as_ptr(), ctrl_arm, N),
+                Some(gear) => {
+                    for i in 0..N {
+                        *ctrl_arm.add(i) = tau[i] / gear[i];
+                    }
+                }
+            }
+            let qfrc = self.qfrc_applied.ptr(py)?;
+            std::slice::from_raw_parts_mut(qfrc, self.qfrc_applied.len).fill(0.0);
+            let failed = self.plant_step(person.add(6 * k), self.ee_xpos.ptr(py)?, qfrc);
+            if failed {
+                return Err(raise(
+                    py,
+                    "StateError",
+                    "_LoopKernel: MuJoCo raised an error in mj_applyFT/mj_step2/mj_step1".into(),
+                ));
+            }
+
+            // External wrench through the constraints (zero when MuJoCo has none: it
+            // clears qfrc_constraint when nefc = 0, where the Python loop skips the call).
+            let qc = SVector::<f64, N>::from_column_slice(std::slice::from_raw_parts(
+                self.qc_arm.ptr(py)?,
+                N,
+            ));
+            if qc.iter().any(|v| *v != 0.0) {
+                let f = ctrl.task_force_of::<N>(&qc);
+                std::ptr::copy_nonoverlapping(f.as_ptr(), row(&self.external, 6)?, 6);
+            }
+            if let Some(u) = &self.unmodelled {
+                let mut qn = [0.0; 7];
+                qn[..N].copy_from_slice(std::slice::from_raw_parts(qvel, N));
+                check_finite_arg(py, "q_dot_next", &qn[..N])?;
+                let qapp = std::slice::from_raw_parts(self.qapp_arm.ptr(py)?, N);
+                let mut other = [[0.0; 7]; 2];
+                other[0][..N].copy_from_slice(qapp);
+                other[1][..N].copy_from_slice(qc.as_slice());
+                let f = ctrl.unmodelled_of(&qn, dt, &other);
+                std::ptr::copy_nonoverlapping(f.as_ptr(), row(u, 6)?, 6);
+            }
+
+            // The log row (Controller.record_into).
+            let o = *ctrl.inner.last_output();
+            pack(&o, ctrl.singular, &mut self.scratch);
+            std::ptr::copy_nonoverlapping(
+                self.scratch.as_ptr(),
+                row(&self.log_rows, self.scratch.len())?,
+                self.scratch.len(),
+            );
+        }
+        let flags = u32::from(self.scratch[self.ended_col] > 0.5)
+            | (u32::from(ctrl.inner.gripper_closed()) << 1);
+        drop(ctrl);
+
+        // The dynamics terms of the new state, for the next step.
+        // SAFETY: as above.
+        let (qn, qdn) = unsafe {
+            (
+                std::slice::from_raw_parts(qpos, N),
+                std::slice::from_raw_parts(qvel, N),
+            )
+        };
+        self.terms.borrow_mut(py).compute_slices(py, qn, qdn)?;
+        Ok(flags)
+    }
+
+    /// `Plant.wrist_wrench` without noise or filter, the same arithmetic in the same order.
+    fn wrist(&self, py: Python<'_>, w_person: &[f64; 6]) -> PyResult<Vector6<f64>> {
+        let held = self.held;
+        let tare = self.tare_mass;
+        if held.is_none() && tare == 0.0 {
+            return Ok(Vector6::from_column_slice(w_person));
+        }
+        // SAFETY: as in `step_n`.
+        let (pe, rm) = unsafe {
+            (
+                std::slice::from_raw_parts(self.ee_xpos.ptr(py)?, 3),
+                std::slice::from_raw_parts(self.ee_xmat.ptr(py)?, 9),
+            )
+        };
+        let (px, py_, pz) = (pe[0], pe[1], pe[2]);
+        let [gx, gy, gz] = self.gravity;
+        let mut m_held = 0.0;
+        let (mut rx, mut ry, mut rz) = (0.0, 0.0, 0.0);
+        if let Some((body, mass)) = held {
+            // SAFETY: body < nbody (set_payload), xipos is (nbody, 3).
+            let c = unsafe { std::slice::from_raw_parts(self.xipos.ptr(py)?.add(3 * body), 3) };
+            m_held = mass;
+            rx = c[0] - px;
+            ry = c[1] - py_;
+            rz = c[2] - pz;
+        }
+        let (mut mx, mut my, mut mz) = (m_held * rx, m_held * ry, m_held * rz);
+        if tare != 0.0 {
+            let [ex, ey, ez] = self.tare_com;
+            mx -= tare * (rm[0] * ex + rm[1] * ey + rm[2] * ez);
+            my -= tare * (rm[3] * ex + rm[4] * ey + rm[5] * ez);
+            mz -= tare * (rm[6] * ex + rm[7] * ey + rm[8] * ez);
+        }
+        let dm = m_held - tare;
+        let (f0, f1, f2) = (dm * gx, dm * gy, dm * gz);
+        let (t0, t1, t2) = (my * gz - mz * gy, mz * gx - mx * gz, mx * gy - my * gx);
+        let a = w_person;
+        Ok(Vector6::new(
+            a[0] + f0,
+            a[1] + f1,
+            a[2] + f2,
+            a[3] + t0,
+            a[4] + t1,
+            a[5] + t2,
+        ))
+    }
+
+    #[cfg(native_dynamics)]
+    unsafe fn plant_step(&self, wrench: *const f64, point: *const f64, qfrc: *mut f64) -> bool {
+        // SAFETY: the caller's pointers (6, 3 and nv numbers); m and d the live MjModel and
+        // MjData this kernel keeps; the functions are MuJoCo's.
+        pa_mj_step(
+            self.step1,
+            self.step2,
+            self.apply_ft,
+            self.m,
+            self.d,
+            wrench,
+            point,
+            self.ee_body,
+            qfrc,
+        ) != 0
+    }
+
+    #[cfg(not(native_dynamics))]
+    unsafe fn plant_step(&self, _wrench: *const f64, _point: *const f64, _qfrc: *mut f64) -> bool {
+        true
+    }
+}
