@@ -829,6 +829,27 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
                 f"real time; `Dynamics.compute` alone {statistics.median(ab['compute_native_us']):.1f} us against "
                 f"{statistics.median(ab['compute_python_us']):.1f} us.\n\n"
             )
+        lab = load("native_loop_ab")
+        if lab and lab.get("native") and lab.get("python"):
+            na, py_ = lab["native"], lab["python"]
+            sp = lab.get("native_split") or {}
+            parts = sp.get("parts_us_per_step") or {}
+            md += (
+                f"The native loop (`SimConfig.native_loop`, the default above: the plant-and-controller half of each step "
+                f"in one call, `progauto._core._LoopKernel`) against the Python loop (`{lab['machine']['command']}`, "
+                f"{lab.get('date', '')}; {lab['runs']} alternating pairs of {lab['duration_s']:g} s runs, the two runs of a pair "
+                f"identical to the last bit): median **{na['median']:.0f} us** a step ({na['min']:.0f}-{na['max']:.0f}) "
+                f"against **{py_['median']:.0f} us** ({py_['min']:.0f}-{py_['max']:.0f}), {1000.0 / na['median']:.1f}x "
+                f"against {1000.0 / py_['median']:.1f}x real time."
+            )
+            if parts:
+                md += (
+                    f" One {sp['duration_s']:g} s native run, {sp['us_per_step']:.0f} us a step: the simulated person "
+                    f"(`Operator.step`) {parts.get('Operator.step', 0):.1f} us, `_LoopKernel.step` "
+                    f"{parts.get('_LoopKernel.step', 0):.1f} us (of which MuJoCo's own `mj_step` "
+                    f"{sp['mujoco_step_us']:.1f} us), the loop body {sp['rest_us_per_step']:.1f} us."
+                )
+            md += "\n\n"
         goals.append(["Closed loop >= 20x real time (aim 50x)",
                       f"{rtf['rtf_median']:.1f}x (min {rtf['rtf_min']:.1f}, max {rtf['rtf_max']:.1f})",
                       met(rtf["met"]) + ("" if not rtf["met"] else f"; aim 50x {met(rtf['aim_met'])}")])
@@ -852,7 +873,9 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
             else f"~{ins['estimated_us_per_step']:.1f} us per step by a micro-benchmark of the wrappers"
         )
         md += (
-            f"\n\nA {pr['duration_s']:g} s run through the unchanged `progauto.sim.simulate` with the parts timed by thin "
+            f"\n\nA {pr['duration_s']:g} s run through the unchanged `progauto.sim.simulate` in its Python loop "
+            "(`SimConfig.native_loop=False`; the native loop runs every part here but the person in one call, "
+            "split above) with the parts timed by thin "
             f"wrappers (subclasses of `Dynamics`, `Operator`, `Plant` and a proxy of the `Controller` put into "
             f"`progauto.sim`): {pr['us_per_step']:.1f} us per step, {pr['real_time_factor_instrumented']:.1f}x real time; "
             f"the instrumentation costs {cost}, mostly counted in the rest. "
@@ -871,33 +894,20 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
                 [[f"`{r['function']}`", f"{r['calls_per_step']:.2g}", f"{r['tottime_us_per_step']:.1f}", f"{r['share_of_profiled'] * 100:.1f} %"] for r in top],
             )
             md += "\n\n"
-        if rtf and not rtf["met"]:
-            parts = pr["parts"]
-            ctrl = parts.get("Controller.step_robot", {})
+        lab = load("native_loop_ab") or {}
+        sp = lab.get("native_split") or {}
+        if rtf and not rtf["met"] and sp.get("parts_us_per_step"):
             need = 1e6 / 1000 / GOAL_RTF  # us per step for 20x
-            biggest = sorted(((v["us_per_step"], k) for k, v in parts.items()), reverse=True)[:3]
+            parts = sp["parts_us_per_step"]
+            kern, person, mj = parts.get("_LoopKernel.step", 0.0), parts.get("Operator.step", 0.0), sp["mujoco_step_us"]
             md += (
                 f"**Why the goal is missed:** 20x real time leaves {need:.0f} us per 1 ms step; the loop takes "
-                f"{rtf['us_per_step_median']:.0f} us. The controller (`step_robot`, the core's task-space mapping and step "
-                f"through the binding) is {ctrl.get('us_per_step', 0):.1f} us of it ({ctrl.get('share', 0) * 100:.0f} %). "
-                "The largest parts are "
-                + ", ".join(f"{k} ({u:.0f} us)" for u, k in biggest)
-                + (
-                    ": the simulation around the controller (MuJoCo stepping and its Python wrapper, the simulated "
-                    "person, the loop body, the sensor model, Pinocchio's dynamics terms), not the "
-                    "core. Even with a free controller the loop would run at "
-                    f"{1e3 / max(rtf['us_per_step_median'] - ctrl.get('us_per_step', 0), 1e-9):.0f}x real time."
-                    if ctrl.get("share", 1.0) < 0.25
-                    else "."
-                )
-                + (
-                    f" MuJoCo's own `mj_step` (its timer) takes {pr['mujoco_step_us']:.0f} us a step in the loop: "
-                    f"with every other part free the loop could run at most {1e3 / pr['mujoco_step_us']:.0f}x real "
-                    "time on this machine."
-                    if pr.get("mujoco_step_us")
-                    else ""
-                )
-                + "\n\n"
+                f"{rtf['us_per_step_median']:.0f} us (median above; {sp['us_per_step']:.0f} us in the split run). "
+                f"The native half of the step alone, `_LoopKernel.step`, takes {kern:.0f} us: MuJoCo's own `mj_step` "
+                f"{mj:.0f} us, the rest Pinocchio's dynamics terms (C++), the core's `step_robot` and the energy "
+                f"bookkeeping, all compiled. With the person ({person:.0f} us) and the loop body "
+                f"({sp['rest_us_per_step']:.0f} us) free the loop would run at {1e3 / max(kern, 1e-9):.0f}x; with "
+                f"everything but MuJoCo free, {1e3 / max(mj, 1e-9):.0f}x.\n\n"
             )
     mem = cl.get("memory")
     if mem:
@@ -1049,6 +1059,7 @@ def main() -> None:
             run_python_script(
                 "native_dynamics_ab", "native_dynamics_ab.py", ["--runs", "1", "--duration", "2"] if q else []
             )
+            run_python_script("native_loop_ab", "native_loop_ab.py", ["--runs", "1", "--duration", "2"] if q else [])
     write_report(Path(args.output))
     print(f"run_all: {time.perf_counter() - t0:.0f} s")
 

@@ -20,6 +20,8 @@ __all__ = [
     "StepRecord",
     "TaskSpace",
     "PinocchioTerms",
+    "_LoopKernel",
+    "_HandImpedance",
     "NATIVE_DYNAMICS",
     "task_space",
     "storage_rate",
@@ -469,6 +471,73 @@ class PinocchioTerms:
     def p(self) -> _F64: ...
     @property
     def quat(self) -> _F64: ...
+
+@final
+class _LoopKernel:
+    """Private to progauto.sim (SimConfig.native_loop)."""
+
+    def __new__(
+        cls,
+        controller: Controller,
+        terms: PinocchioTerms,
+        model: Any,
+        data: Any,
+        lib_path: str,
+        views: dict[str, Any],
+        gear: list[float] | None,
+        ee_body: int,
+        gravity: tuple[float, float, float],
+        ended_col: int,
+        track_unmodelled: bool,
+    ) -> _LoopKernel: ...
+    def set_payload(self, body: int, mass: float, tare_mass: float, tare_com: tuple[float, float, float]) -> None: ...
+    def step(self, k: int, t: float, dt: float) -> int: ...
+
+@final
+class _HandImpedance:
+    """Private to progauto.operator (the simulated person's hand arithmetic)."""
+
+    def __new__(
+        cls,
+        k: float,
+        d: float,
+        kr: float,
+        dr: float,
+        ty: float,
+        vref2: float,
+        wref2: float,
+        rest_yield: float,
+        inv_pace_f: float,
+        pace_lo: float,
+        pace_hi: float,
+    ) -> _HandImpedance: ...
+    def wrench(
+        self,
+        sample: tuple[float, ...],
+        s: float,
+        rest_t1: float,
+        rest_t2: float,
+        g: float,
+        al: float,
+        alpha_p: float,
+        r: float,
+        adapt_pace: bool,
+        yp: tuple[float, float, float],
+        yr: tuple[float, float, float],
+        px: float,
+        py: float,
+        pz: float,
+        qw: float,
+        qx: float,
+        qy: float,
+        qz: float,
+        vx: float,
+        vy: float,
+        vz: float,
+        wx: float,
+        wy: float,
+        wz: float,
+    ) -> list[float]: ...
 
 @final
 class Controller:

@@ -143,6 +143,7 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._core import _HandImpedance
 from .trajectory import (
     ROT_LENGTH_SCALE_M,
     MinJerkPath,
@@ -703,6 +704,10 @@ class Operator:
         self._inv_pace_F = 1.0 / pf if pf is not None and pf != _INF else 0.0
         self._Tp = P.pace_time_s
         self._pace_lo, self._pace_hi = P.pace_min, P.pace_max
+        self._hand_wrench = _HandImpedance(
+            self._K, self._D, self._Kr, self._Dr, self._Ty, self._vref2, self._wref2,
+            self._rest_yield, self._inv_pace_F, self._pace_lo, self._pace_hi,
+        ).wrench  # fmt: skip
         self._ends_p = [s.positions[-1].tolist() for s in task.segments]
         self._ends_q = [s.quaternions[-1].tolist() for s in task.segments]
         self._cos_arr = math.cos(0.5 * P.arrival_tol_rad)
@@ -1068,112 +1073,30 @@ class Operator:
         vx: float, vy: float, vz: float, wx: float, wy: float, wz: float,
     ) -> Tuple[float, ...]:  # fmt: skip
         """Hand impedance wrench with the intended trajectory at path time ``s``; with
-        ``adapt`` (guiding), the pace relaxes toward its target for the next step."""
+        ``adapt`` (guiding), the pace relaxes toward its target for the next step.
+
+        Translation: the yield target ``y`` follows ``g P (p - p_i)`` with the time
+        constant ``yield_time_s`` (``P = (s2e I - v_i v_i^T) / (|v_i|^2 + v_ref^2)``,
+        ``s2e = |v_i|^2 + h_c v_ref^2``, ``h_c`` the rest yield), the hand target is
+        ``p_h = p_i + P y`` and ``F = K (p_h - p) + D (r v_i + P y' - p')``. Rotation: the
+        same with the rotation vector of ``Q_i Q^-1`` and ``Q_h = exp(P_w y_r) Q_i``.
+        The pace ``r`` relaxes toward ``1 - F.v_i / (|v_i| pace_force_N)`` (clamped to
+        ``[pace_min, pace_max]``) with ``pace_time_s``. The arithmetic runs natively
+        (``progauto._core._HandImpedance``, crates/progauto-py/src/person.rs, the same
+        operations in the same order as the Python it replaced); the state stays here."""
         S = self._sample(s)
         self._s_prev = s
-        pix, piy, piz, aw, ax, ay, az, vix, viy, viz, wix, wiy, wiz = S
-        Ty = self._Ty
-        g = 0.0 if self._insist else self._gy
         if dt != self._alpha_dt:
             self._alpha_dt = dt
-            self._alpha = -math.expm1(-dt / Ty)
+            self._alpha = -math.expm1(-dt / self._Ty)
             self._alpha_p = -math.expm1(-dt / self._Tp)
-        al = self._alpha
-        r = self._r  # the hand target moves along the path at the pace: v_h = r v_i + ...
-
-        # Interior rests (rest_yield): h c added to the projectors' identity share at rest.
-        if s <= self._rest_t1:
-            hc = self._rest_yield
-        elif s < self._rest_t2:
-            hc = self._rest_yield * (1.0 - _smooth01((s - self._rest_t1) / (self._rest_t2 - self._rest_t1)))
-        else:
-            hc = 0.0
-
-        # --- translation: yield across the intended velocity,
-        # P = (s2e I - v v^T) / (s2 + v_ref^2) with s2e = s2 + h c v_ref^2
-        ex, ey, ez = px - pix, py - piy, pz - piz
-        s2 = vix * vix + viy * viy + viz * viz
-        den = 1.0 / (s2 + self._vref2)
-        s2e = s2 + hc * self._vref2
-        d = (vix * ex + viy * ey + viz * ez) * g
-        tx = (s2e * g * ex - vix * d) * den
-        ty = (s2e * g * ey - viy * d) * den
-        tz = (s2e * g * ez - viz * d) * den
-        yx, yy, yz = self._yp
-        yx += al * (tx - yx)
-        yy += al * (ty - yy)
-        yz += al * (tz - yz)
-        self._yp = (yx, yy, yz)
-        d = vix * yx + viy * yy + viz * yz
-        ox = (s2e * yx - vix * d) * den
-        oy = (s2e * yy - viy * d) * den
-        oz = (s2e * yz - viz * d) * den
-        ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty  # dy/dt
-        d = vix * ux + viy * uy + viz * uz
-        K, D = self._K, self._D
-        Fx = K * (pix + ox - px) + D * (r * vix + (s2e * ux - vix * d) * den - vx)
-        Fy = K * (piy + oy - py) + D * (r * viy + (s2e * uy - viy * d) * den - vy)
-        Fz = K * (piz + oz - pz) + D * (r * viz + (s2e * uz - viz * d) * den - vz)
-        if adapt and self._pace_on:
-            # Pace target from the force the robot exerts on the hand (-F) along the
-            # intended velocity (1 at intended speeds below v_ref).
-            if s2 > self._vref2:
-                rt = 1.0 - (Fx * vix + Fy * viy + Fz * viz) * self._inv_pace_F / math.sqrt(s2)
-                rt = self._pace_lo if rt < self._pace_lo else (self._pace_hi if rt > self._pace_hi else rt)
-            else:
-                rt = 1.0
-            self._r = r + self._alpha_p * (rt - r)
-
-        # --- orientation: q_e = Q_i * Q^-1 (w >= 0), r_e = rotvec(q_e) = -(deviation)
-        ew = aw * qw + ax * qx + ay * qy + az * qz
-        ea = -aw * qx + ax * qw - ay * qz + az * qy
-        eb = -aw * qy + ax * qz + ay * qw - az * qx
-        ec = -aw * qz - ax * qy + ay * qx + az * qw
-        if ew < 0.0:
-            ew, ea, eb, ec = -ew, -ea, -eb, -ec
-        n = math.sqrt(ea * ea + eb * eb + ec * ec)
-        k = 2.0 / ew if n < 1e-9 else 2.0 * math.atan2(n, ew) / n
-        rx, ry, rz = k * ea, k * eb, k * ec
-        w2 = wix * wix + wiy * wiy + wiz * wiz
-        rden = 1.0 / (w2 + self._wref2)
-        w2e = w2 + hc * self._wref2
-        # yield target g * P_omega * (-r_e); P_omega = (w2e I - w w^T) / (|w|^2 + w_ref^2)
-        d = (wix * rx + wiy * ry + wiz * rz) * g
-        w2g = w2e * g
-        tx = (wix * d - w2g * rx) * rden
-        ty = (wiy * d - w2g * ry) * rden
-        tz = (wiz * d - w2g * rz) * rden
-        yx, yy, yz = self._yr
-        yx += al * (tx - yx)
-        yy += al * (ty - yy)
-        yz += al * (tz - yz)
-        self._yr = (yx, yy, yz)
-        d = wix * yx + wiy * yy + wiz * yz
-        Yx = (w2e * yx - wix * d) * rden
-        Yy = (w2e * yy - wiy * d) * rden
-        Yz = (w2e * yz - wiz * d) * rden
-        th2 = Yx * Yx + Yy * Yy + Yz * Yz
-        if th2 > 1e-18:
-            # Q_h * Q^-1 = exp(Y) * q_e
-            th = math.sqrt(th2)
-            cw = math.cos(0.5 * th)
-            sk = math.sin(0.5 * th) / th
-            bx_, by_, bz_ = sk * Yx, sk * Yy, sk * Yz
-            hw = cw * ew - bx_ * ea - by_ * eb - bz_ * ec
-            ha = cw * ea + bx_ * ew + by_ * ec - bz_ * eb
-            hb = cw * eb - bx_ * ec + by_ * ew + bz_ * ea
-            hc = cw * ec + bx_ * eb - by_ * ea + bz_ * ew
-            if hw < 0.0:
-                hw, ha, hb, hc = -hw, -ha, -hb, -hc
-            n = math.sqrt(ha * ha + hb * hb + hc * hc)
-            k = 2.0 / hw if n < 1e-9 else 2.0 * math.atan2(n, hw) / n
-            rx, ry, rz = k * ha, k * hb, k * hc
-        ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty
-        d = wix * ux + wiy * uy + wiz * uz
-        Kr, Dr = self._Kr, self._Dr
-        Tx = Kr * rx + Dr * (r * wix + (w2e * ux - wix * d) * rden - wx)
-        Ty_ = Kr * ry + Dr * (r * wiy + (w2e * uy - wiy * d) * rden - wy)
-        Tz = Kr * rz + Dr * (r * wiz + (w2e * uz - wiz * d) * rden - wz)
+        Fx, Fy, Fz, Tx, Ty_, Tz, a0, a1, a2, b0, b1, b2, self._r, ox, oy, oz, Yx, Yy, Yz = self._hand_wrench(
+            S, s, self._rest_t1, self._rest_t2, 0.0 if self._insist else self._gy, self._alpha,
+            self._alpha_p, self._r, adapt and self._pace_on, self._yp, self._yr,
+            px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz,
+        )  # fmt: skip
+        self._yp = (a0, a1, a2)
+        self._yr = (b0, b1, b2)
         self._last = (S, ox, oy, oz, Yx, Yy, Yz)
         return (Fx, Fy, Fz, Tx, Ty_, Tz)
 

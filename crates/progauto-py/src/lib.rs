@@ -9,6 +9,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyTuple, PyType};
 
 mod loop_kernel;
 mod native_dynamics;
+mod person;
 
 use progauto_core as core;
 use progauto_core::quaternion::Quat;
@@ -2365,6 +2366,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyTaskSpace>()?;
     m.add_class::<native_dynamics::PyPinocchioTerms>()?;
     m.add_class::<loop_kernel::PyLoopKernel>()?;
+    m.add_class::<person::PyHandImpedance>()?;
     m.add("NATIVE_DYNAMICS", native_dynamics::NATIVE_DYNAMICS)?;
     m.add_function(wrap_pyfunction!(task_space, m)?)?;
     m.add_function(wrap_pyfunction!(storage_rate, m)?)?;
