@@ -1057,3 +1057,134 @@ def test_no_pace_adaptation_while_off_or_pushing() -> None:
                 r_at_off = op.pace
             assert op.pace == r_at_off
     assert r_at_off is not None and r_at_off > 1.05
+
+
+def _impedance_oracle(c, S, s, rest_t1, rest_t2, g, al, alpha_p, r, adapt_pace, yp, yr,
+                      px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz):  # fmt: skip
+    """The hand's arithmetic as Operator._impedance computed it in Python before it moved
+    to progauto._core._HandImpedance (commit f325394, verbatim but for self._* -> args):
+    the oracle of the port. c = (K, D, Kr, Dr, Ty, vref2, wref2, rest_yield, inv_pace_F,
+    pace_lo, pace_hi)."""
+    K, D, Kr, Dr, Ty, vref2, wref2, rest_yield, inv_pace_F, pace_lo, pace_hi = c
+    pix, piy, piz, aw, ax, ay, az, vix, viy, viz, wix, wiy, wiz = S
+
+    def smooth01(x):
+        return 0.0 if x <= 0.0 else 1.0 if x >= 1.0 else x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+
+    if s <= rest_t1:
+        hc = rest_yield
+    elif s < rest_t2:
+        hc = rest_yield * (1.0 - smooth01((s - rest_t1) / (rest_t2 - rest_t1)))
+    else:
+        hc = 0.0
+    ex, ey, ez = px - pix, py - piy, pz - piz
+    s2 = vix * vix + viy * viy + viz * viz
+    den = 1.0 / (s2 + vref2)
+    s2e = s2 + hc * vref2
+    d = (vix * ex + viy * ey + viz * ez) * g
+    tx = (s2e * g * ex - vix * d) * den
+    ty = (s2e * g * ey - viy * d) * den
+    tz = (s2e * g * ez - viz * d) * den
+    yx, yy, yz = yp
+    yx += al * (tx - yx)
+    yy += al * (ty - yy)
+    yz += al * (tz - yz)
+    yp_new = (yx, yy, yz)
+    d = vix * yx + viy * yy + viz * yz
+    ox = (s2e * yx - vix * d) * den
+    oy = (s2e * yy - viy * d) * den
+    oz = (s2e * yz - viz * d) * den
+    ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty
+    d = vix * ux + viy * uy + viz * uz
+    Fx = K * (pix + ox - px) + D * (r * vix + (s2e * ux - vix * d) * den - vx)
+    Fy = K * (piy + oy - py) + D * (r * viy + (s2e * uy - viy * d) * den - vy)
+    Fz = K * (piz + oz - pz) + D * (r * viz + (s2e * uz - viz * d) * den - vz)
+    r_new = r
+    if adapt_pace:
+        if s2 > vref2:
+            rt = 1.0 - (Fx * vix + Fy * viy + Fz * viz) * inv_pace_F / math.sqrt(s2)
+            rt = pace_lo if rt < pace_lo else (pace_hi if rt > pace_hi else rt)
+        else:
+            rt = 1.0
+        r_new = r + alpha_p * (rt - r)
+    ew = aw * qw + ax * qx + ay * qy + az * qz
+    ea = -aw * qx + ax * qw - ay * qz + az * qy
+    eb = -aw * qy + ax * qz + ay * qw - az * qx
+    ec = -aw * qz - ax * qy + ay * qx + az * qw
+    if ew < 0.0:
+        ew, ea, eb, ec = -ew, -ea, -eb, -ec
+    n = math.sqrt(ea * ea + eb * eb + ec * ec)
+    k = 2.0 / ew if n < 1e-9 else 2.0 * math.atan2(n, ew) / n
+    rx, ry, rz = k * ea, k * eb, k * ec
+    w2 = wix * wix + wiy * wiy + wiz * wiz
+    rden = 1.0 / (w2 + wref2)
+    w2e = w2 + hc * wref2
+    d = (wix * rx + wiy * ry + wiz * rz) * g
+    w2g = w2e * g
+    tx = (wix * d - w2g * rx) * rden
+    ty = (wiy * d - w2g * ry) * rden
+    tz = (wiz * d - w2g * rz) * rden
+    yx, yy, yz = yr
+    yx += al * (tx - yx)
+    yy += al * (ty - yy)
+    yz += al * (tz - yz)
+    yr_new = (yx, yy, yz)
+    d = wix * yx + wiy * yy + wiz * yz
+    Yx = (w2e * yx - wix * d) * rden
+    Yy = (w2e * yy - wiy * d) * rden
+    Yz = (w2e * yz - wiz * d) * rden
+    th2 = Yx * Yx + Yy * Yy + Yz * Yz
+    if th2 > 1e-18:
+        th = math.sqrt(th2)
+        cw = math.cos(0.5 * th)
+        sk = math.sin(0.5 * th) / th
+        bx_, by_, bz_ = sk * Yx, sk * Yy, sk * Yz
+        hw = cw * ew - bx_ * ea - by_ * eb - bz_ * ec
+        ha = cw * ea + bx_ * ew + by_ * ec - bz_ * eb
+        hb = cw * eb - bx_ * ec + by_ * ew + bz_ * ea
+        hq = cw * ec + bx_ * eb - by_ * ea + bz_ * ew
+        if hw < 0.0:
+            hw, ha, hb, hq = -hw, -ha, -hb, -hq
+        n = math.sqrt(ha * ha + hb * hb + hq * hq)
+        k = 2.0 / hw if n < 1e-9 else 2.0 * math.atan2(n, hw) / n
+        rx, ry, rz = k * ha, k * hb, k * hq
+    ux, uy, uz = (tx - yx) / Ty, (ty - yy) / Ty, (tz - yz) / Ty
+    d = wix * ux + wiy * uy + wiz * uz
+    Tx = Kr * rx + Dr * (r * wix + (w2e * ux - wix * d) * rden - wx)
+    Ty_ = Kr * ry + Dr * (r * wiy + (w2e * uy - wiy * d) * rden - wy)
+    Tz = Kr * rz + Dr * (r * wiz + (w2e * uz - wiz * d) * rden - wz)
+    return [Fx, Fy, Fz, Tx, Ty_, Tz, *yp_new, *yr_new, r_new, ox, oy, oz, Yx, Yy, Yz]
+
+
+_unit = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@st.composite
+def _quat(draw):  # type: ignore[no-untyped-def]
+    v = np.array([draw(st.floats(-1.0, 1.0)) for _ in range(4)]) + np.array([1e-3, 0.0, 0.0, 0.0])
+    return (v / np.linalg.norm(v)).tolist()
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    c=st.tuples(*(st.floats(0.1, 500.0) for _ in range(5)), st.floats(1e-6, 0.1), st.floats(1e-6, 1.0),
+                st.floats(0.0, 1.0), st.floats(0.0, 0.2), st.floats(0.3, 1.0), st.floats(1.0, 2.0)),
+    pos=st.tuples(_unit, _unit, _unit), qi=_quat(), vi=st.tuples(*(_unit for _ in range(6))),
+    s=st.floats(0.0, 10.0), rest=st.sampled_from([(-math.inf, -math.inf), (2.0, 4.0), (5.0, 5.5)]),
+    g=st.floats(0.0, 1.0), al=st.floats(1e-4, 1.0), alpha_p=st.floats(0.0, 1.0), r=st.floats(0.3, 2.0),
+    adapt=st.booleans(), yp=st.tuples(_unit, _unit, _unit), yr=st.tuples(_unit, _unit, _unit),
+    p=st.tuples(_unit, _unit, _unit), q=_quat(), v=st.tuples(*(_unit for _ in range(6))),
+)  # fmt: skip
+def test_the_native_hand_arithmetic_is_the_python_it_replaced_to_the_last_bit(
+    c, pos, qi, vi, s, rest, g, al, alpha_p, r, adapt, yp, yr, p, q, v
+) -> None:  # type: ignore[no-untyped-def]
+    """progauto._core._HandImpedance (crates/progauto-py/src/person.rs) against the
+    Python it replaced: every output equal, bit for bit, at arbitrary states (the README's
+    tables were measured with the Python arithmetic)."""
+    from progauto._core import _HandImpedance
+
+    S = (*pos, *qi, *vi)
+    args = (S, s, *rest, g, al, alpha_p, r, adapt, yp, yr, *p, *q, *v)
+    got = _HandImpedance(*c).wrench(*args)
+    want = _impedance_oracle(c, *args)
+    assert got == want
