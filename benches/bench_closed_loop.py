@@ -202,6 +202,11 @@ class _Patched:
             setattr(sim_mod, k, v)
 
 
+def _python_loop(*a: Any, **k: Any) -> tuple[None, str]:
+    """Stands in for ``progauto.sim._native_loop``: the run takes the Python loop."""
+    return None, "instrumented: the Python loop"
+
+
 def _timed_subclass(base: type, methods: dict[str, str], timers: _Timers) -> type:
     ns = {m: timers.wrap(key, getattr(base, m)) for m, key in methods.items()}
     return type(f"Timed{base.__name__}", (base,), ns)
@@ -232,10 +237,7 @@ def profile_run(duration: float) -> dict[str, Any]:
 
     # The parts are timed in the Python loop (SimConfig.native_loop=False): the native loop
     # runs all of them but the person in one call (benches/native_loop_ab.py times that).
-    def python_loop(*a: Any, **k: Any) -> tuple[None, str]:
-        return None, "profile of the Python loop"
-
-    with _Patched(Dynamics=dyn, Operator=op, Plant=plant, Controller=make_ctrl, _native_loop=python_loop):
+    with _Patched(Dynamics=dyn, Operator=op, Plant=plant, Controller=make_ctrl, _native_loop=_python_loop):
         m, res = scenarios.run_pick_and_place(fixtures=True, seed=0, duration_s=duration)
     assert not res.native_loop
     steps = len(res.log)
@@ -550,7 +552,9 @@ def python_worst_case(session_s: float, calls: int, robot_calls: int) -> dict[st
     cap = int(round(session_s * 1000)) + 2
     rec = _Recorder(cap)
     t0 = time.perf_counter()
-    with _Patched(Controller=rec.factory(sim_mod.Controller)):
+    # Recorded through the Python loop (its step_robot calls; the native loop makes them
+    # inside one native call): the same session to the last bit.
+    with _Patched(Controller=rec.factory(sim_mod.Controller), _native_loop=_python_loop):
         m, res = scenarios.run_pick_and_place(
             fixtures=True, seed=0, duration_s=session_s, operator=practised()
         )

@@ -864,11 +864,14 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
                          us(v["max_us"]) if v["max_us"] is not None else ""])
         md += table(["part of one loop iteration", "us per step (mean)", "share", "median us", "p99 us", "max us"], rows)
         ins = pr["instrumentation"]
-        diff = pr["us_per_step"] - rtf["us_per_step_median"] if rtf else None
+        # The uninstrumented Python loop: native_loop_ab.py's Python-loop runs (the
+        # real-time-factor runs above are the native loop).
+        py_loop = (load("native_loop_ab") or {}).get("python") or {}
+        diff = pr["us_per_step"] - py_loop["median"] if py_loop.get("median") else None
         cost = (
-            f"{diff:.1f} us per step more than the uninstrumented runs above"
+            f"{diff:.1f} us per step more than the uninstrumented Python-loop runs above"
             if diff is not None and diff >= 0.5
-            else "less than the run-to-run spread of the uninstrumented runs above"
+            else "less than the run-to-run spread of the uninstrumented Python-loop runs above"
             if diff is not None
             else f"~{ins['estimated_us_per_step']:.1f} us per step by a micro-benchmark of the wrappers"
         )
