@@ -323,25 +323,23 @@ def profile_run(duration: float) -> dict[str, Any]:
 
 
 def cprofile_run(duration: float, top: int = 15) -> list[dict[str, Any]]:
-    """cProfile over the loop only: enabled at the first ``Dynamics.compute`` (after the
-    robot load, IK and the constructors), disabled when ``simulate`` builds its result."""
+    """cProfile over the loop only, the default (native) loop: enabled when ``simulate``
+    has set up the native loop (after the robot load, IK and the constructors), disabled
+    when it builds its result."""
     pr = cProfile.Profile()
-    started: list[bool] = []
-    base_dyn = sim_mod.Dynamics
+    base_native = sim_mod._native_loop
     base_result = sim_mod.SimResult
 
-    class StartDynamics(base_dyn):  # type: ignore[misc, valid-type]
-        def compute(self, q: Any, qd: Any) -> Any:
-            if not started:
-                started.append(True)
-                pr.enable()
-            return super().compute(q, qd)
+    def start_native(*a: Any) -> Any:
+        out = base_native(*a)
+        pr.enable()
+        return out
 
     def stop_result(*a: Any, **k: Any) -> Any:
         pr.disable()
         return base_result(*a, **k)
 
-    with _Patched(Dynamics=StartDynamics, SimResult=stop_result):
+    with _Patched(_native_loop=start_native, SimResult=stop_result):
         _, res = scenarios.run_pick_and_place(fixtures=True, seed=0, duration_s=duration)
     steps = len(res.log)
     st = pstats.Stats(pr)

@@ -888,8 +888,8 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
         top = pr.get("cprofile_top") or []
         if top:
             md += (
-                f"cProfile of a {pr.get('cprofile_duration_s', 0):g} s run (the loop only: from its first "
-                "`Dynamics.compute` to the result), top functions by own time. cProfile slows every Python call, so the "
+                f"cProfile of a {pr.get('cprofile_duration_s', 0):g} s run of the native loop (the loop only: from "
+                "its set-up to the result), top functions by own time. cProfile slows every Python call, so the "
                 "shares lean toward Python-heavy code; the loop body's own lines are not in it (see \"the rest\" above):\n\n"
             )
             md += table(

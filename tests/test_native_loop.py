@@ -28,21 +28,29 @@ def _both(task, **kwargs):
     return runs[True], runs[False]
 
 
+def _same_bits(x, y, what: str) -> None:
+    """Equal to the last bit (assert_array_equal would take -0.0 for 0.0 and any NaN for
+    any other): the float64 arrays compared as their 64-bit patterns."""
+    x, y = np.ascontiguousarray(x, dtype=np.float64), np.ascontiguousarray(y, dtype=np.float64)
+    assert x.shape == y.shape, what
+    np.testing.assert_array_equal(x.view(np.int64), y.view(np.int64), err_msg=what)
+
+
 def _assert_same_run(a, b) -> None:
     n = len(a.log)
     assert n == len(b.log)
-    np.testing.assert_array_equal(a.log.rows[:n], b.log.rows[:n])
-    np.testing.assert_array_equal(a.log.time[:n], b.log.time[:n])
+    _same_bits(a.log.rows[:n], b.log.rows[:n], "log")
+    _same_bits(a.log.time[:n], b.log.time[:n], "time")
     for name, x in a.arrays().items():
-        np.testing.assert_array_equal(x, b.arrays()[name], err_msg=name)
-    np.testing.assert_array_equal(a.controller_torque, b.controller_torque)
+        _same_bits(x, b.arrays()[name], name)
+    _same_bits(a.controller_torque, b.controller_torque, "controller_torque")
     assert a.operator_events == b.operator_events
     assert a.fits == b.fits and a.cue_errors == b.cue_errors
     assert len(a.segment_goals) == len(b.segment_goals)
     for (ka, pa_, qa), (kb, pb, qb) in zip(a.segment_goals, b.segment_goals):
         assert ka == kb
-        np.testing.assert_array_equal(pa_, pb)
-        np.testing.assert_array_equal(qa, qb)
+        _same_bits(pa_, pb, "goal position")
+        _same_bits(qa, qb, "goal orientation")
     ma, mb = run_metrics(a), run_metrics(b)
     for key in ("wall_time_s", "loop_path"):
         ma.pop(key, None), mb.pop(key, None)
@@ -80,6 +88,37 @@ def test_a_six_joint_arm_without_gripper_bit_for_bit() -> None:
     _assert_same_run(a, b)
 
 
+def test_motors_with_gear_bit_for_bit(tmp_path) -> None:
+    """The 6-DoF arm with every motor geared 2:1 (ctrl = tau / gear, the limits halved):
+    the kernel's division is the Python loop's."""
+    from progauto.robot import ARM6_XML
+
+    text = ARM6_XML.read_text().replace('gear="1"', 'gear="2"')
+    assert text.count('gear="2"') == 6
+    geared = tmp_path / "arm6_geared.xml"
+    geared.write_text(text)
+    spec = load_robot(str(geared))
+    assert np.all(np.asarray(spec.arm_actuator_gear) == 2.0)
+    a, b = _both(scenarios.pick_and_place_task(spec), params=pa.Params(), seed=0, duration_s=3.0, robot=spec)
+    assert np.abs(a.joint_torque).max() > 1.0
+    _assert_same_run(a, b)
+
+
+def test_v_is_numpys_matmul_to_the_last_bit() -> None:
+    """The loops compute v = J q_dot with ndarray.dot; the README's runs were measured with
+    np.matmul: the same gemv, equal to the last bit (here at 20 000 random 6 x 7 and
+    6 x 6 cases; on five whole runs when it changed)."""
+    rng = np.random.default_rng(3)
+    v1, v2 = np.zeros(6), np.zeros(6)
+    for n in (7, 6):
+        for _ in range(10_000):
+            J = rng.normal(size=(6, n)) * rng.uniform(1e-3, 10.0)
+            qd = rng.normal(size=n) * rng.uniform(1e-4, 5.0)
+            np.matmul(J, qd, out=v1)
+            J.dot(qd, out=v2)
+            _same_bits(v1, v2, "J q_dot")
+
+
 def test_it_is_the_default_where_it_applies_and_says_why_not() -> None:
     spec = load_robot(None)
     task = scenarios.pick_and_place_task(spec)
@@ -96,8 +135,32 @@ def test_it_is_the_default_where_it_applies_and_says_why_not() -> None:
         assert not simulate(task, SimConfig(**base, **extra)).native_loop, extra
         with pytest.raises(ValueError, match=why):
             simulate(task, SimConfig(**base, **extra, native_loop=True))
-    # The Python dynamics path: the Python loop.
+    # A plant whose sensor model is overridden, a kernel that cannot be set up: the Python
+    # loop, and native_loop=True says why.
     from progauto import sim
+
+    class OwnSensor(sim.Plant):
+        def wrist_wrench(self, person_wrench=None):
+            return super().wrist_wrench(person_wrench)
+
+    class Unloadable:
+        def __init__(self, *args):
+            raise OSError("libmujoco.so: cannot open shared object file")
+
+    for name, value, why in (("Plant", OwnSensor, "OwnSensor.wrist_wrench overrides"), ("_core", None, "could not be set up")):
+        if name == "Plant":
+            orig_value, target = sim.Plant, sim
+        else:
+            orig_value, target = _core._LoopKernel, _core
+            name, value = "_LoopKernel", Unloadable
+        setattr(target, name, value)
+        try:
+            assert not simulate(task, SimConfig(**base)).native_loop
+            with pytest.raises(ValueError, match=why):
+                simulate(task, SimConfig(**base, native_loop=True))
+        finally:
+            setattr(target, name, orig_value)
+    # The Python dynamics path: the Python loop.
 
     class PythonDynamics(sim.Dynamics):
         def __init__(self, *args, **kwargs):
@@ -144,13 +207,43 @@ def test_the_kernel_rejects_arrays_of_the_wrong_shape_and_resized_ones() -> None
     assert kernel is not None, why
     ctrl.set_null_space_posture(plant.q)
     dyn.compute(plant.q, plant.qd)
-    assert kernel.step(0, 0.0, plant.dt) in (0, 1, 2, 3)
+    flags = kernel.step(0, 0.0, plant.dt)
+    assert flags & 2 == (2 if ctrl.gripper_closed else 0) and flags & ~3 == 0
     assert arrays["log_time"][0] == 0.0 and arrays["torques"][0].any()
     with pytest.raises(IndexError):
         kernel.step(rows, 0.0, plant.dt)
     arrays["torques"].resize((rows - 5, n), refcheck=False)
-    with pytest.raises(pa.StateError, match="resized"):
+    with pytest.raises(pa.StateError, match="`torques` was resized"):
         kernel.step(1, 0.001, plant.dt)
+
+
+def test_a_mujoco_error_in_the_kernel_is_an_exception_not_an_exit() -> None:
+    """MuJoCo's default error handler ends the process; the kernel intercepts errors as
+    the bindings do, so an error inside mj_step2 (an unknown solver type) is a StateError
+    with MuJoCo's message, and the process goes on."""
+    from progauto import sim
+    from progauto.dynamics import Dynamics
+    from progauto.plant import Plant
+
+    spec = load_robot(None)
+    dyn, plant = Dynamics(spec), Plant(spec)
+    ctrl = pa.Controller(pa.Params())
+    rows, n = 4, spec.n_arm
+    arrays = {
+        "person": np.zeros((rows, 6)), "log_rows": np.zeros((rows, _core.signal_length())),
+        "log_time": np.zeros(rows), "robot_p": np.zeros((rows, 3)), "robot_q": np.zeros((rows, 4)),
+        "torques": np.zeros((rows, n)), "ctrl_torques": np.zeros((rows, n)),
+        "external": np.zeros((rows, 6)), "unmodelled": np.zeros((rows, 6)),
+    }  # fmt: skip
+    kernel, why = sim._native_loop(SimConfig(robot=spec), dyn, plant, arrays, ctrl)
+    assert kernel is not None, why
+    dyn.compute(plant.q, plant.qd)
+    kernel.step(0, 0.0, plant.dt)
+    plant.model.opt.solver = 99
+    with pytest.raises(pa.StateError, match="unknown solver type 99"):
+        kernel.step(1, 0.001, plant.dt)
+    plant.model.opt.solver = 2
+    kernel.step(2, 0.002, plant.dt)  # the kernel and MuJoCo still work
 
 
 def test_practised_operator_runs_the_same_in_both_loops_with_least_jerk_via_times() -> None:

@@ -1062,7 +1062,8 @@ def test_no_pace_adaptation_while_off_or_pushing() -> None:
 def _impedance_oracle(c, S, s, rest_t1, rest_t2, g, al, alpha_p, r, adapt_pace, yp, yr,
                       px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz):  # fmt: skip
     """The hand's arithmetic as Operator._impedance computed it in Python before it moved
-    to progauto._core._HandImpedance (commit f325394, verbatim but for self._* -> args):
+    to progauto._core._HandImpedance (commit f325394, operation for operation; self._*
+    are arguments, `adapt and self._pace_on` is `adapt_pace`, the second `hc` is `hq`):
     the oracle of the port. c = (K, D, Kr, Dr, Ty, vref2, wref2, rest_yield, inv_pace_F,
     pace_lo, pace_hi)."""
     K, D, Kr, Dr, Ty, vref2, wref2, rest_yield, inv_pace_F, pace_lo, pace_hi = c

@@ -107,11 +107,15 @@ class SimConfig:
     """Run the plant-and-controller half of each step in one native call
     (``progauto._core._LoopKernel``: the wrist sensor, ``step_robot``, MuJoCo's step, the
     constraint and unmodelled wrenches, the log row and the next dynamics terms) instead
-    of a dozen calls from Python. The same numbers bit for bit (``tests/test_sim.py``).
+    of a dozen calls from Python. The same numbers bit for bit
+    (``tests/test_native_loop.py``).
     None: wherever it applies (the native dynamics path, no ``faults`` other than
     ``let_go_at_s``, a noiseless unfiltered sensor, the arm's joints and motors
-    consecutive in MuJoCo's arrays), else the Python loop; False: the Python loop; True:
-    the native loop or a ``ValueError`` saying why not."""
+    consecutive in MuJoCo's arrays, no subclass overriding a per-step method of ``Plant``
+    or ``Dynamics``), else the Python loop; False: the Python loop; True: the native loop
+    or a ``ValueError`` saying why not. A MuJoCo error inside a native step is a
+    :class:`~progauto.errors.StateError` with MuJoCo's message (the Python loop raises
+    MuJoCo's own ``FatalError``)."""
     unmodelled_wrench: bool = True
     """Record ``SimResult.unmodelled_wrench`` (the energy balance with the gripper's wrench
     counted needs it). One core call a step (:meth:`Controller.unmodelled_wrench`, about
@@ -203,6 +207,11 @@ def _initial_configuration(spec: RobotSpec, task: Task) -> NDArray[np.float64]:
     return np.asarray(ik.q, dtype=float)
 
 
+# The classes whose per-step methods the native loop performs (module names can be
+# patched, e.g. by the benchmarks' instrumentation; these stay the originals).
+_PLANT, _DYNAMICS = Plant, Dynamics
+
+
 def _native_loop(
     config: SimConfig, dyn: Dynamics, plant: Plant, arrays: dict[str, NDArray[np.float64]], ctrl: Controller
 ) -> tuple[Any, str]:
@@ -244,21 +253,35 @@ def _native_loop(
     lib = os.path.join(os.path.dirname(mujoco.__file__), f"libmujoco.so.{mujoco.__version__}")
     if not why and not os.path.isfile(lib):
         why = f"no {lib} (the native loop calls MuJoCo's library directly; Linux wheels)"
+    if not why and not isinstance(ctrl, Controller):
+        why = f"the controller is a {type(ctrl).__name__}, not a progauto.Controller"
+    # A subclass that overrides a per-step method would be bypassed by the kernel.
+    for obj, base, methods in (
+        (plant, _PLANT, ("wrist_wrench", "_step_trusted", "step")),
+        (dyn, _DYNAMICS, ("compute",)),
+    ):
+        for name in methods:
+            if not why and getattr(type(obj), name) is not getattr(base, name):
+                why = f"{type(obj).__name__}.{name} overrides {base.__name__}.{name}"
     if why:
         return None, why
-    kernel = _core._LoopKernel(
-        ctrl,
-        dyn._native,
-        m,
-        d,
-        lib,
-        views,
-        None if plant._unit_gear else [float(x) for x in plant._gear],
-        int(plant._ee_body),
-        tuple(plant._gravity_xyz),
-        signal_slices()["segment_ended"].start,
-        bool(config.unmodelled_wrench),
-    )
+    try:
+        kernel = _core._LoopKernel(
+            ctrl,
+            dyn._native,
+            m,
+            d,
+            lib,
+            views,
+            None if plant._unit_gear else [float(x) for x in plant._gear],
+            int(plant._ee_body),
+            tuple(plant._gravity_xyz),
+            signal_slices()["segment_ended"].start,
+            bool(config.unmodelled_wrench),
+        )
+    except (OSError, AttributeError, TypeError, RuntimeError, StateError) as e:
+        # (libmujoco not loadable by name, a function missing, another MuJoCo version)
+        return None, f"the native loop could not be set up: {e}"
     kernel.set_payload(*plant._payload())
     return kernel, ""
 
@@ -480,9 +503,10 @@ def simulate(
             # weld; joint limits), mapped to the task space with the dynamically consistent
             # inverse, F = J_bar^T tau = Lambda J M^-1 tau.
             # (The person's part is added after the loop: external = person + this.)
-            if data.nefc:
-                qc = qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
-                ctrl.task_force(qc, external[k])
+            # (Every step: qfrc_constraint is what this step's constraints applied, zero
+            # where none acted; data.nefc already counts the next state's.)
+            qc = qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]
+            ctrl.task_force(qc, external[k])
             if limits:
                 # What the torque limits removed is a wrench the controller did not command.
                 external[k, :] += external_clip
@@ -496,7 +520,7 @@ def simulate(
                     qd_view if qd_view is not None else plant.qd,
                     step_dt,
                     qapp_arm if qapp_arm is not None else data.qfrc_applied[arm_dof],
-                    (qc_arm if qc_arm is not None else data.qfrc_constraint[arm_dof]) if data.nefc else None,
+                    qc,
                     unmodelled[k],
                 )
             # (SignalLog.append, inlined; the log's length is set after the loop.)

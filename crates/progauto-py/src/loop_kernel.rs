@@ -15,10 +15,14 @@
 //! 6. the dynamics terms of the new state, for the next step (`Dynamics.compute`).
 //!
 //! The person (`Operator.step`, which also fills the person's row k), `v = J q_dot`
-//! (numpy's matmul, for its exact bits) and every event (gripper, cues, fits, progress)
-//! stay in Python. No formula is written here a second time except the wrist sensor's
-//! dozen lines, which must match `Plant.wrist_wrench` bit for bit (tests/test_sim.py
-//! compares whole runs of both loops).
+//! (numpy's `ndarray.dot`, for its exact bits) and every event (gripper, cues, fits,
+//! progress) stay in Python. No formula is written here a second time except the wrist
+//! sensor's dozen lines, which must match `Plant.wrist_wrench` bit for bit
+//! (tests/test_native_loop.py compares whole runs of both loops bit for bit).
+//!
+//! On an error (a MuJoCo error, non-finite values) the step stops where it is: the
+//! controller may have stepped and the plant not, and row k is partly written.
+//! `simulate` raises it, as the Python loop raises its own.
 //!
 //! Private (`progauto._core._LoopKernel`): progauto.sim builds it from its own arrays.
 
@@ -49,12 +53,16 @@ extern "C" {
         step1: StepFn,
         step2: StepFn,
         apply_ft: ApplyFtFn,
+        set_tls_log_handler: *const c_void,
+        get_global_log_handler: *const c_void,
         m: *const c_void,
         d: *mut c_void,
         wrench: *const f64,
         point: *const f64,
         body: c_int,
         qfrc_target: *mut f64,
+        err: *mut std::os::raw::c_char,
+        errlen: std::os::raw::c_ulong,
     ) -> c_int;
 }
 
@@ -62,10 +70,16 @@ extern "C" {
 struct Arr {
     obj: Py<PyAny>,
     len: usize,
+    name: &'static str,
 }
 
 impl Arr {
-    fn new(py: Python<'_>, obj: &Bound<'_, PyAny>, name: &str, shape: &[usize]) -> PyResult<Self> {
+    fn new(
+        py: Python<'_>,
+        obj: &Bound<'_, PyAny>,
+        name: &'static str,
+        shape: &[usize],
+    ) -> PyResult<Self> {
         let ok = match shape.len() {
             1 => obj
                 .cast::<PyArray1<f64>>()
@@ -85,6 +99,7 @@ impl Arr {
         Ok(Self {
             obj: obj.clone().unbind(),
             len: shape.iter().product(),
+            name,
         })
     }
 
@@ -103,7 +118,10 @@ impl Arr {
             return Err(raise(
                 py,
                 "StateError",
-                "_LoopKernel: an array was resized or replaced".into(),
+                format!(
+                    "_LoopKernel: the array `{}` was resized or replaced",
+                    self.name
+                ),
             ));
         }
         Ok(data)
@@ -121,7 +139,13 @@ pub struct PyLoopKernel {
     step1: StepFn,
     step2: StepFn,
     apply_ft: ApplyFtFn,
+    set_tls_log_handler: usize,
+    get_global_log_handler: usize,
     n: usize,
+    /// The dynamics terms of the state after the last step could not be computed (a
+    /// non-finite state): the next step raises it, as the Python loop's next
+    /// `Dynamics.compute` would.
+    terms_error: Option<PyErr>,
     // MuJoCo's arrays (views of MjData / MjModel).
     qpos: Arr,
     qvel: Arr,
@@ -248,7 +272,12 @@ impl PyLoopKernel {
             mj_fn(&lib, &ctypes, "mj_step2")?,
             mj_fn(&lib, &ctypes, "mj_applyFT")?,
         );
-        let view = |name: &str, shape: &[usize]| -> PyResult<Arr> {
+        // MuJoCo's error interception (cpp/mujoco_step.cpp).
+        let (tls, global) = (
+            mj_fn(&lib, &ctypes, "_mjPRIVATE_setTlsLogHandler")?,
+            mj_fn(&lib, &ctypes, "_mjPRIVATE_getGlobalLogHandler")?,
+        );
+        let view = |name: &'static str, shape: &[usize]| -> PyResult<Arr> {
             let obj = views
                 .get_item(name)?
                 .ok_or_else(|| shape_error(py, format!("_LoopKernel: `views` has no `{name}`")))?;
@@ -290,7 +319,10 @@ impl PyLoopKernel {
             step1: unsafe { std::mem::transmute::<usize, StepFn>(s1) },
             step2: unsafe { std::mem::transmute::<usize, StepFn>(s2) },
             apply_ft: unsafe { std::mem::transmute::<usize, ApplyFtFn>(ft) },
+            set_tls_log_handler: tls,
+            get_global_log_handler: global,
             n,
+            terms_error: None,
             qpos: view("qpos", &[n])?,
             qvel: view("qvel", &[n])?,
             ctrl_arm: view("ctrl", &[n])?,
@@ -354,6 +386,9 @@ impl PyLoopKernel {
     /// ``views["person"]``. Returns flags: 1 the segment ended (the log row's
     /// ``segment_ended``), 2 the controller's gripper command is closed.
     fn step(&mut self, py: Python<'_>, k: usize, t: f64, dt: f64) -> PyResult<u32> {
+        if let Some(e) = self.terms_error.take() {
+            return Err(e);
+        }
         if k >= self.rows {
             return Err(pyo3::exceptions::PyIndexError::new_err(format!(
                 "_LoopKernel.step: k = {k} >= {} rows",
@@ -365,6 +400,15 @@ impl PyLoopKernel {
             _ => self.step_n::<7>(py, k, t, dt),
         }
     }
+}
+
+/// The error of a re-entrant call (a MuJoCo callback into the controller mid-step).
+fn busy(py: Python<'_>, what: &str) -> PyErr {
+    raise(
+        py,
+        "StateError",
+        format!("_LoopKernel: the {what} is in use (a re-entrant call)"),
+    )
 }
 
 /// Copies an (r, c) row-major block into a column-major buffer.
@@ -406,7 +450,10 @@ impl PyLoopKernel {
                 .copy_from_slice(std::slice::from_raw_parts(qvel, N));
         }
         {
-            let terms = self.terms.borrow(py);
+            let terms = self
+                .terms
+                .try_borrow(py)
+                .map_err(|_| busy(py, "PinocchioTerms"))?;
             let a = terms.arrays(py)?;
             col_major(a.m, N, N, x.m.as_mut_slice());
             col_major(a.c, N, N, x.c.as_mut_slice());
@@ -424,7 +471,10 @@ impl PyLoopKernel {
         };
         let f_h = self.wrist(py, &w_person)?;
 
-        let mut ctrl = self.ctrl.borrow_mut(py);
+        let mut ctrl = self
+            .ctrl
+            .try_borrow_mut(py)
+            .map_err(|_| busy(py, "Controller"))?;
         let tau_ctrl = ctrl.robot_step_torque::<N>(py, dt, p, quat, f_h, &x, Some(&q))?;
         let tau = tau_ctrl + g;
         // SAFETY: as above.
@@ -448,30 +498,30 @@ impl PyLoopKernel {
             }
             let qfrc = self.qfrc_applied.ptr(py)?;
             std::slice::from_raw_parts_mut(qfrc, self.qfrc_applied.len).fill(0.0);
-            let failed = self.plant_step(person.add(6 * k), self.ee_xpos.ptr(py)?, qfrc);
-            if failed {
+            if let Err(msg) = self.plant_step(person.add(6 * k), self.ee_xpos.ptr(py)?, qfrc) {
                 return Err(raise(
                     py,
                     "StateError",
-                    "_LoopKernel: MuJoCo raised an error in mj_applyFT/mj_step2/mj_step1".into(),
+                    format!("_LoopKernel: MuJoCo: {msg}"),
                 ));
             }
 
-            // External wrench through the constraints (zero when MuJoCo has none: it
-            // clears qfrc_constraint when nefc = 0, where the Python loop skips the call).
+            // External wrench through the constraints: every constraint force MuJoCo
+            // applied to the arm's joints over this step (zero where none acted), mapped
+            // with the dynamically consistent inverse, as the Python loop does.
             let qc = SVector::<f64, N>::from_column_slice(std::slice::from_raw_parts(
                 self.qc_arm.ptr(py)?,
                 N,
             ));
-            if qc.iter().any(|v| *v != 0.0) {
-                let f = ctrl.task_force_of::<N>(&qc);
-                std::ptr::copy_nonoverlapping(f.as_ptr(), row(&self.external, 6)?, 6);
-            }
+            check_finite_arg(py, "qfrc_constraint", qc.as_slice())?;
+            let f = ctrl.task_force_of::<N>(&qc);
+            std::ptr::copy_nonoverlapping(f.as_ptr(), row(&self.external, 6)?, 6);
             if let Some(u) = &self.unmodelled {
                 let mut qn = [0.0; 7];
                 qn[..N].copy_from_slice(std::slice::from_raw_parts(qvel, N));
                 check_finite_arg(py, "q_dot_next", &qn[..N])?;
                 let qapp = std::slice::from_raw_parts(self.qapp_arm.ptr(py)?, N);
+                check_finite_arg(py, "qfrc_applied", qapp)?;
                 let mut other = [[0.0; 7]; 2];
                 other[0][..N].copy_from_slice(qapp);
                 other[1][..N].copy_from_slice(qc.as_slice());
@@ -552,24 +602,47 @@ impl PyLoopKernel {
     }
 
     #[cfg(native_dynamics)]
-    unsafe fn plant_step(&self, wrench: *const f64, point: *const f64, qfrc: *mut f64) -> bool {
+    unsafe fn plant_step(
+        &self,
+        wrench: *const f64,
+        point: *const f64,
+        qfrc: *mut f64,
+    ) -> Result<(), String> {
+        let mut err = [0 as std::os::raw::c_char; 512];
         // SAFETY: the caller's pointers (6, 3 and nv numbers); m and d the live MjModel and
-        // MjData this kernel keeps; the functions are MuJoCo's.
-        pa_mj_step(
+        // MjData this kernel keeps; the functions are MuJoCo's; err is writable for its
+        // length and pa_mj_step NUL-terminates what it writes.
+        let rc = pa_mj_step(
             self.step1,
             self.step2,
             self.apply_ft,
+            self.set_tls_log_handler as *const c_void,
+            self.get_global_log_handler as *const c_void,
             self.m,
             self.d,
             wrench,
             point,
             self.ee_body,
             qfrc,
-        ) != 0
+            err.as_mut_ptr(),
+            err.len() as std::os::raw::c_ulong,
+        );
+        if rc == 0 {
+            Ok(())
+        } else {
+            Err(std::ffi::CStr::from_ptr(err.as_ptr())
+                .to_string_lossy()
+                .into_owned())
+        }
     }
 
     #[cfg(not(native_dynamics))]
-    unsafe fn plant_step(&self, _wrench: *const f64, _point: *const f64, _qfrc: *mut f64) -> bool {
-        true
+    unsafe fn plant_step(
+        &self,
+        _wrench: *const f64,
+        _point: *const f64,
+        _qfrc: *mut f64,
+    ) -> Result<(), String> {
+        Err("this build has no native loop".into())
     }
 }

@@ -8,8 +8,11 @@
 //!
 //! The arithmetic is the Python code's, operation for operation (no fused multiply-add;
 //! `sqrt`, `sin`, `cos`, `atan2` from the same libm as CPython's `math`), so the person's
-//! wrench is the same to the last bit as before the port (checked on whole runs when it
-//! was written; README's tables were measured with the Python arithmetic).
+//! wrench is the same to the last bit as before the port: tests/test_operator.py checks
+//! it against the Python it replaced at arbitrary states, and five whole runs were equal
+//! when it was written (the README's tables were measured with the Python arithmetic).
+//! Where the Python raised ZeroDivisionError (a zero `yield_time_s` or reference speed,
+//! which OperatorParams rejects), this gives inf or NaN.
 
 use pyo3::prelude::*;
 
