@@ -198,6 +198,24 @@ def alternate(runs: int, variants: Sequence[tuple[str, Callable[[], Any]]]) -> d
     return us
 
 
+def ab_result(us: dict[str, list[float]], runs: int, duration_s: float) -> dict[str, Any]:
+    """Prints the machine, then each label's per-run figures (``summarise_alternating``),
+    and returns the JSON record of an alternating A/B benchmark."""
+    import time
+
+    info = machine_info()
+    print_machine(info)
+    out: dict[str, Any] = {
+        "machine": info,
+        "runs": runs,
+        "duration_s": duration_s,
+        "load_average": load_average(),
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    }
+    summarise_alternating(us, "closed loop,", out)
+    return out
+
+
 def summarise_alternating(us: dict[str, list[float]], what: str, out: dict[str, Any]) -> None:
     """Prints each label's per-run figures, median and range (``what`` names the series) and
     stores them in ``out[label]``."""

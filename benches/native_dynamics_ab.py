@@ -55,16 +55,7 @@ def main() -> None:
         return once
 
     us = common.alternate(args.runs, [("native", run(True)), ("python", run(False))])
-    info = common.machine_info()
-    common.print_machine(info)
-    out: dict[str, object] = {
-        "machine": info,
-        "runs": args.runs,
-        "duration_s": args.duration,
-        "load_average": common.load_average(),
-        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-    }
-    common.summarise_alternating(us, "closed loop,", out)
+    out = common.ab_result(us, args.runs, args.duration)
     rng = np.random.default_rng(0)
     states = [(rng.uniform(-1.5, 1.5, spec.n_arm), rng.uniform(-1.0, 1.0, spec.n_arm)) for _ in range(100)]
     for native in (True, False):

@@ -113,16 +113,7 @@ def main() -> None:
         return once
 
     us = common.alternate(args.runs, [("native", run(True)), ("python", run(False))])
-    info = common.machine_info()
-    common.print_machine(info)
-    out: dict[str, Any] = {
-        "machine": info,
-        "runs": args.runs,
-        "duration_s": args.duration,
-        "load_average": common.load_average(),
-        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-    }
-    common.summarise_alternating(us, "closed loop,", out)
+    out = common.ab_result(us, args.runs, args.duration)
     sp = split(task, spec, args.duration)
     out["native_split"] = sp
     print(f"native loop, one {args.duration:g} s run: {sp['us_per_step']:.1f} us a step")

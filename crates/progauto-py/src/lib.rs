@@ -1360,6 +1360,18 @@ struct JointInputs<const N: usize> {
     qd: SVector<f64, N>,
 }
 
+impl<const N: usize> JointInputs<N> {
+    fn zeros() -> Self {
+        Self {
+            m: SMatrix::zeros(),
+            c: SMatrix::zeros(),
+            j: SMatrix::zeros(),
+            jd: SMatrix::zeros(),
+            qd: SVector::zeros(),
+        }
+    }
+}
+
 fn read_joint<const N: usize>(
     py: Python<'_>,
     m: &Bound<'_, PyAny>,
@@ -1368,13 +1380,7 @@ fn read_joint<const N: usize>(
     jd: &Bound<'_, PyAny>,
     qd: &Bound<'_, PyAny>,
 ) -> PyResult<JointInputs<N>> {
-    let mut x = JointInputs::<N> {
-        m: SMatrix::zeros(),
-        c: SMatrix::zeros(),
-        j: SMatrix::zeros(),
-        jd: SMatrix::zeros(),
-        qd: SVector::zeros(),
-    };
+    let mut x = JointInputs::<N>::zeros();
     read_mat(py, m, "M", N, N, x.m.as_mut_slice())?;
     read_mat(py, c, "C", N, N, x.c.as_mut_slice())?;
     read_mat(py, j, "J", 6, N, x.j.as_mut_slice())?;

@@ -28,7 +28,7 @@
 
 use std::os::raw::{c_int, c_void};
 
-use nalgebra::{SMatrix, SVector, Vector3, Vector4, Vector6};
+use nalgebra::{SVector, Vector3, Vector4, Vector6};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
@@ -435,13 +435,7 @@ impl PyLoopKernel {
         // pointer is the data of a live C-contiguous float64 array of the length checked
         // by `Arr::ptr`, and offsets stay inside it (k < rows, checked by `step`).
         let mut q = SVector::<f64, N>::zeros();
-        let mut x = JointInputs::<N> {
-            m: SMatrix::zeros(),
-            c: SMatrix::zeros(),
-            j: SMatrix::zeros(),
-            jd: SMatrix::zeros(),
-            qd: SVector::zeros(),
-        };
+        let mut x = JointInputs::<N>::zeros();
         let (p, quat, g);
         unsafe {
             q.as_mut_slice()
