@@ -16,9 +16,10 @@
 //!
 //! The person (`Operator.step`, which also fills the person's row k), `v = J q_dot`
 //! (numpy's `ndarray.dot`, for its exact bits) and every event (gripper, cues, fits,
-//! progress) stay in Python. No formula is written here a second time except the wrist
-//! sensor's dozen lines, which must match `Plant.wrist_wrench` bit for bit
-//! (tests/test_native_loop.py compares whole runs of both loops bit for bit).
+//! progress) stay in Python. No formula is written here: the sensor model is
+//! `progauto_sim::wrist` (the Python of `Plant.wrist_wrench`, operation for operation),
+//! everything else calls the core, the C++ dynamics or MuJoCo (tests/test_native_loop.py
+//! compares whole runs of both loops bit for bit).
 //!
 //! On an error (a MuJoCo error, non-finite values) the step stops where it is: the
 //! controller may have stepped and the plant not, and row k is partly written.
@@ -31,6 +32,8 @@ use std::os::raw::{c_int, c_void};
 use nalgebra::{SVector, Vector3, Vector4, Vector6};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
+
+use progauto_sim::wrist;
 
 use super::native_dynamics::PyPinocchioTerms;
 use super::{check_finite_arg, pack, raise, shape_error, signal_len, JointInputs, PyController};
@@ -548,51 +551,44 @@ impl PyLoopKernel {
         Ok(flags)
     }
 
-    /// `Plant.wrist_wrench` without noise or filter, the same arithmetic in the same order.
+    /// `Plant.wrist_wrench` without noise or filter (`progauto_sim::wrist`).
     fn wrist(&self, py: Python<'_>, w_person: &[f64; 6]) -> PyResult<Vector6<f64>> {
-        let held = self.held;
-        let tare = self.tare_mass;
-        if held.is_none() && tare == 0.0 {
+        if self.held.is_none() && self.tare_mass == 0.0 {
             return Ok(Vector6::from_column_slice(w_person));
         }
-        // SAFETY: as in `step_n`.
-        let (pe, rm) = unsafe {
-            (
-                std::slice::from_raw_parts(self.ee_xpos.ptr(py)?, 3),
-                std::slice::from_raw_parts(self.ee_xmat.ptr(py)?, 9),
-            )
+        let mut p = [0.0; 3];
+        let mut r = [0.0; 9];
+        let held = match self.held {
+            None => None,
+            Some((body, mass)) => {
+                let mut c = [0.0; 3];
+                // SAFETY: as in `step_n`; body < nbody (set_payload), xipos is (nbody, 3).
+                unsafe {
+                    c.copy_from_slice(std::slice::from_raw_parts(
+                        self.xipos.ptr(py)?.add(3 * body),
+                        3,
+                    ))
+                };
+                Some((c, mass))
+            }
         };
-        let (px, py_, pz) = (pe[0], pe[1], pe[2]);
-        let [gx, gy, gz] = self.gravity;
-        let mut m_held = 0.0;
-        let (mut rx, mut ry, mut rz) = (0.0, 0.0, 0.0);
-        if let Some((body, mass)) = held {
-            // SAFETY: body < nbody (set_payload), xipos is (nbody, 3).
-            let c = unsafe { std::slice::from_raw_parts(self.xipos.ptr(py)?.add(3 * body), 3) };
-            m_held = mass;
-            rx = c[0] - px;
-            ry = c[1] - py_;
-            rz = c[2] - pz;
+        // SAFETY: as in `step_n`.
+        unsafe {
+            p.copy_from_slice(std::slice::from_raw_parts(self.ee_xpos.ptr(py)?, 3));
+            r.copy_from_slice(std::slice::from_raw_parts(self.ee_xmat.ptr(py)?, 9));
         }
-        let (mut mx, mut my, mut mz) = (m_held * rx, m_held * ry, m_held * rz);
-        if tare != 0.0 {
-            let [ex, ey, ez] = self.tare_com;
-            mx -= tare * (rm[0] * ex + rm[1] * ey + rm[2] * ez);
-            my -= tare * (rm[3] * ex + rm[4] * ey + rm[5] * ez);
-            mz -= tare * (rm[6] * ex + rm[7] * ey + rm[8] * ez);
-        }
-        let dm = m_held - tare;
-        let (f0, f1, f2) = (dm * gx, dm * gy, dm * gz);
-        let (t0, t1, t2) = (my * gz - mz * gy, mz * gx - mx * gz, mx * gy - my * gx);
-        let a = w_person;
-        Ok(Vector6::new(
-            a[0] + f0,
-            a[1] + f1,
-            a[2] + f2,
-            a[3] + t0,
-            a[4] + t1,
-            a[5] + t2,
-        ))
+        let load = wrist::Payload {
+            held,
+            tare_mass: self.tare_mass,
+            tare_com_tool: self.tare_com,
+        };
+        Ok(Vector6::from(wrist::wrench(
+            w_person,
+            &p,
+            &r,
+            &self.gravity,
+            &load,
+        )))
     }
 
     #[cfg(native_dynamics)]
