@@ -22,6 +22,7 @@ __all__ = [
     "PinocchioTerms",
     "_LoopKernel",
     "_HandImpedance",
+    "_wrist_wrench",
     "NATIVE_DYNAMICS",
     "task_space",
     "storage_rate",
@@ -538,6 +539,18 @@ class _HandImpedance:
         wy: float,
         wz: float,
     ) -> list[float]: ...
+
+def _wrist_wrench(
+    w_person: tuple[float, ...] | list[float],
+    p: list[float],
+    r: list[float],
+    gravity: tuple[float, float, float],
+    held_com: list[float] | None,
+    held_mass: float,
+    tare_mass: float,
+    tare_com: list[float],
+) -> list[float]:
+    """Private to progauto.plant (the wrist sensor's model, progauto-sim)."""
 
 @final
 class Controller:

@@ -34,6 +34,7 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ._core import _wrist_wrench
 from .robot import RobotModelError, RobotSpec, load_robot
 
 __all__ = ["Plant"]
@@ -469,36 +470,21 @@ class Plant:
             else:
                 np.copyto(w, person_wrench)
         else:
-            # Plain floats: a 3-vector through numpy costs more than the arithmetic.
-            px, py, pz = self._ee_xpos.tolist()
-            gx, gy, gz = self._gravity_xyz
-            m_held = 0.0
-            rx = ry = rz = 0.0
-            if held is not None:
-                body = self._objects[held][1]
-                cx, cy, cz = self.data.xipos[body].tolist()
-                m_held = float(self.model.body_mass[body])
-                rx, ry, rz = cx - px, cy - py, cz - pz
-            # The held object's weight at r, less the tared payload's at R c_ee: one
-            # force (m_held - m_tare) g and the moment of each about the tool point.
-            mx, my, mz = m_held * rx, m_held * ry, m_held * rz
-            if tare != 0.0:
-                r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._ee_xmat.tolist()
-                ex, ey, ez = self._tare_com_ee.tolist()
-                mx -= tare * (r00 * ex + r01 * ey + r02 * ez)
-                my -= tare * (r10 * ex + r11 * ey + r12 * ez)
-                mz -= tare * (r20 * ex + r21 * ey + r22 * ez)
-            dm = m_held - tare
-            # sum of m_i (r_i x g) = (sum m_i r_i) x g
-            f0, f1, f2 = dm * gx, dm * gy, dm * gz
-            t0, t1, t2 = my * gz - mz * gy, mz * gx - mx * gz, mx * gy - my * gx
-            if person_wrench is None:
-                w[:] = [f0, f1, f2, t0, t1, t2]
-            else:
-                a0, a1, a2, a3, a4, a5 = (
+            # The model's arithmetic is progauto-sim's (crates/progauto-sim/src/wrist.rs),
+            # which the native loop uses too.
+            body = None if held is None else self._objects[held][1]
+            w[:] = _wrist_wrench(
+                (0.0,) * 6 if person_wrench is None else (
                     person_wrench.tolist() if type(person_wrench) is np.ndarray else person_wrench
-                )
-                w[:] = [a0 + f0, a1 + f1, a2 + f2, a3 + t0, a4 + t1, a5 + t2]
+                ),
+                self._ee_xpos.tolist(),
+                self._ee_xmat.tolist(),
+                self._gravity_xyz,
+                None if body is None else self.data.xipos[body].tolist(),
+                0.0 if body is None else float(self.model.body_mass[body]),
+                tare,
+                self._tare_com_ee.tolist(),
+            )  # fmt: skip
         if self._noisy:
             self._rng.standard_normal(out=self._noise)
             w[:3] += self._force_std * self._noise[:3]

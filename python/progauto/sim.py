@@ -387,9 +387,10 @@ def simulate(
         if kernel is None and config.native_loop:
             raise ValueError(f"SimConfig.native_loop=True: {why}")
     kstep = kernel.step if kernel is not None else None
-    # v = J q_dot through ndarray.dot (the same BLAS gemv as np.matmul, equal to the last
-    # bit on 3 x 10^5 random 6 x 7 and 10^5 6 x 6 cases, a third of its call cost). In the
-    # native loop J is the native dynamics' own array, updated in place.
+    # v = J q_dot through ndarray.dot: the same BLAS gemv as np.matmul, with which the
+    # README's runs were measured, equal to the last bit (tests/test_native_loop.py), at a
+    # smaller call cost. In the native loop J is the native dynamics' own array, updated
+    # in place.
     J_dot_into = dyn.terms.J.dot
 
     # One step in Idle to tell the controller where the robot is, then start teaching.

@@ -2375,6 +2375,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<person::PyHandImpedance>()?;
     m.add("NATIVE_DYNAMICS", native_dynamics::NATIVE_DYNAMICS)?;
     m.add_function(wrap_pyfunction!(task_space, m)?)?;
+    m.add_function(wrap_pyfunction!(loop_kernel::wrist_wrench, m)?)?;
     m.add_function(wrap_pyfunction!(storage_rate, m)?)?;
     m.add_function(wrap_pyfunction!(quaternion_error, m)?)?;
     m.add_function(wrap_pyfunction!(signal_length, m)?)?;

@@ -30,7 +30,7 @@
 use std::os::raw::{c_int, c_void};
 
 use nalgebra::{SVector, Vector3, Vector4, Vector6};
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArray, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
 use progauto_sim::wrist;
@@ -109,13 +109,14 @@ impl Arr {
     /// The data pointer, after checking that the array still has its shape (a caller can
     /// resize an array it owns in place).
     fn ptr(&self, py: Python<'_>) -> PyResult<*mut f64> {
-        let b = self.obj.bind(py);
-        let (len, contiguous, data) = match b.cast::<PyArray1<f64>>() {
-            Ok(a) => (a.len(), a.is_c_contiguous(), a.data()),
-            Err(_) => match b.cast::<PyArray2<f64>>() {
-                Ok(a) => (a.len(), a.is_c_contiguous(), a.data()),
-                Err(_) => (0, false, std::ptr::null_mut()),
-            },
+        // Untyped: one type check whatever the dimension (the dtype was checked at
+        // construction; an in-place dtype change that keeps the length keeps 8-byte items).
+        let (len, contiguous, data) = match self.obj.bind(py).cast::<PyUntypedArray>() {
+            // SAFETY: a live ndarray's struct; `data` is its buffer's address.
+            Ok(a) => (a.len(), a.is_c_contiguous(), unsafe {
+                (*a.as_array_ptr()).data as *mut f64
+            }),
+            Err(_) => (0, false, std::ptr::null_mut()),
         };
         if len != self.len || !contiguous {
             return Err(raise(
@@ -178,7 +179,8 @@ pub struct PyLoopKernel {
     external: Arr,
     unmodelled: Option<Arr>,
     ended_col: usize,
-    scratch: Vec<f64>,
+    /// Signals per log row (`signal_length()`).
+    nsig: usize,
 }
 
 /// An integer attribute of a Python object.
@@ -356,7 +358,7 @@ impl PyLoopKernel {
                 None
             },
             ended_col,
-            scratch: vec![0.0; nsig],
+            nsig,
         })
     }
 
@@ -474,6 +476,7 @@ impl PyLoopKernel {
             .map_err(|_| busy(py, "Controller"))?;
         let tau_ctrl = ctrl.robot_step_torque::<N>(py, dt, p, quat, f_h, &x, Some(&q))?;
         let tau = tau_ctrl + g;
+        let ended;
         // SAFETY: as above.
         unsafe {
             let row = |a: &Arr, cols: usize| -> PyResult<*mut f64> { Ok(a.ptr(py)?.add(cols * k)) };
@@ -526,17 +529,13 @@ impl PyLoopKernel {
                 std::ptr::copy_nonoverlapping(f.as_ptr(), row(u, 6)?, 6);
             }
 
-            // The log row (Controller.record_into).
-            let o = *ctrl.inner.last_output();
-            pack(&o, ctrl.singular, &mut self.scratch);
-            std::ptr::copy_nonoverlapping(
-                self.scratch.as_ptr(),
-                row(&self.log_rows, self.scratch.len())?,
-                self.scratch.len(),
-            );
+            // The log row (Controller.record_into), packed in place.
+            let log_row =
+                std::slice::from_raw_parts_mut(row(&self.log_rows, self.nsig)?, self.nsig);
+            pack(ctrl.inner.last_output(), ctrl.singular, log_row);
+            ended = log_row[self.ended_col] > 0.5;
         }
-        let flags = u32::from(self.scratch[self.ended_col] > 0.5)
-            | (u32::from(ctrl.inner.gripper_closed()) << 1);
+        let flags = u32::from(ended) | (u32::from(ctrl.inner.gripper_closed()) << 1);
         drop(ctrl);
 
         // The dynamics terms of the new state, for the next step.
@@ -547,7 +546,15 @@ impl PyLoopKernel {
                 std::slice::from_raw_parts(qvel, N),
             )
         };
-        self.terms.borrow_mut(py).compute_slices(py, qn, qdn)?;
+        let computed = self
+            .terms
+            .try_borrow_mut(py)
+            .map_err(|_| busy(py, "PinocchioTerms"))?
+            .compute_slices(py, qn, qdn);
+        if let Err(e) = computed {
+            // Raised by the next step, as the Python loop's next Dynamics.compute would.
+            self.terms_error = Some(e);
+        }
         Ok(flags)
     }
 
@@ -635,4 +642,30 @@ impl PyLoopKernel {
     ) -> Result<(), String> {
         Err("this build has no native loop".into())
     }
+}
+
+/// The wrist sensor's model without noise or filter (`progauto_sim::wrist::wrench`, the
+/// kernel's): ``w_person + w_held - w_tare`` at the tool point ``p`` with the tool's
+/// rotation ``r`` (row-major 3 x 3), ``gravity``, the held object's centre of mass and
+/// mass (``held_com`` None: nothing held) and the tare. For ``Plant.wrist_wrench``, which
+/// adds the noise and the filter: one formula for both loops.
+#[pyfunction]
+#[pyo3(name = "_wrist_wrench")]
+#[allow(clippy::too_many_arguments)]
+pub fn wrist_wrench(
+    w_person: [f64; 6],
+    p: [f64; 3],
+    r: [f64; 9],
+    gravity: [f64; 3],
+    held_com: Option<[f64; 3]>,
+    held_mass: f64,
+    tare_mass: f64,
+    tare_com: [f64; 3],
+) -> [f64; 6] {
+    let load = wrist::Payload {
+        held: held_com.map(|c| (c, held_mass)),
+        tare_mass,
+        tare_com_tool: tare_com,
+    };
+    wrist::wrench(&w_person, &p, &r, &gravity, &load)
 }
