@@ -228,7 +228,7 @@ def test_least_jerk_via_times_flag_sets_the_modified_plan_and_the_rest_after_a_p
     assert plan.modified and plan.insert_at is not None
     np.testing.assert_array_equal(plan.fractions, min_jerk_via_times(plan.positions, plan.quaternions))
     # After the push: from the robot's pose and velocity through the new via point.
-    op._cycle, op._segment = 1, 0
+    op._set_cycle_segment(1, 0)
     p, q = np.array([0.45, -0.15, 0.45]), QA
     v = np.array([0.0, 0.15, 0.1, 0.0, 0.0, 0.2])
     t = 7.0
@@ -773,7 +773,7 @@ def test_the_person_insists_on_a_modification_only_the_first_time_they_execute_i
     for k in range(int(40.0 / dt)):
         w, _ = op.step(k * dt, robot.p, robot.q, robot.v)
         robot.advance(w, dt)
-        seen.setdefault((op.cycle, op.segment), set()).add(op._insist)
+        seen.setdefault((op.cycle, op.segment), set()).add(op._core.insisting)
         if op.cycle >= 3:
             break
     assert (2, 0) in seen, sorted(seen)
@@ -1189,3 +1189,112 @@ def test_the_native_hand_arithmetic_is_the_python_it_replaced_to_the_last_bit(
     got = _HandImpedance(*c).wrench(*args)
     want = _impedance_oracle(c, *args)
     assert got == want
+
+
+# --------------------------------------------------------------------------------------
+# The native state machine against the Python it replaced
+
+
+def _drive(op_cls: type, case: str) -> Tuple[list, list, list]:
+    """Drives one operator of ``op_cls`` through ``case``; returns its wrenches (as int64
+    bit patterns), cues with pace, path time and hand target, and events."""
+    task = pick_and_place()
+    new_via = (np.array([0.5, 0.0, 0.6]), QUP)
+    dt = 1e-3
+    if case == "push":
+        # Let go at the start, watched the robot, grabbed and pushed, the robot gives way.
+        mod = Modification(segment=0, from_cycle=1, via_point=new_via, grab_after_s=0.5)
+        op = op_cls(task, OperatorParams(**QUIET), seed=2, modification=mod)
+        robot = Playback(task, t_start=1.0)
+        T = 24.0
+    elif case == "give_up":
+        mod = Modification(segment=0, from_cycle=1, via_point=new_via, grab_after_s=0.5)
+        op = op_cls(task, OperatorParams(**QUIET), seed=2, modification=mod)
+        robot = Playback(task, t_start=1.0)
+        T = 20.0  # a stiff robot that never gives way
+    else:
+        # Guiding a free point mass with noise, pace adaptation and rests at the vias,
+        # autonomy on and off (release, let go, watch, cues again).
+        rests = Task(
+            [
+                Segment(via=[(A, QA), (UP, QUP), (B, QB)], duration_s=2.5, stop_at_via=True),
+                Segment(via=[(B, QB), (UP, QUP), (A, QA)], duration_s=2.5),
+            ]
+        )
+        prm = OperatorParams(pace_force_N=8.0, least_jerk_via_times=case == "least_jerk")
+        op = op_cls(rests, prm, seed=5, modification=Modification(1, 1, new_via))
+        robot = PointMass(A, QA)
+        T = 18.0
+    autonomous = case != "guide"
+    ws, info = [], []
+    out = np.zeros(6)
+    for k in range(int(round(T / dt))):
+        t = k * dt
+        if case in ("guide", "least_jerk"):
+            autonomous = 13.2 <= t < 16.0
+            p, q, v = robot.p, robot.q, robot.v
+        else:
+            robot.at(t)
+            p, q, v = robot.p, robot.q, robot.v
+        w, cue = op.step(t, p, q, v, autonomous=autonomous, out=out)
+        ws.append(w.view(np.int64).copy())
+        ht = op.hand_target
+        info.append((cue, op.mode, op.pace, op.path_time, None if ht is None else np.concatenate(ht).tolist()))
+        if case == "push" and op.mode == PUSHING and np.linalg.norm(w[:3]) > 8.0 and robot.free is None:
+            robot.free = PointMass(robot.p, robot.q)
+            robot.free.v = robot.v.copy()
+            autonomous = False
+        if isinstance(robot, PointMass):
+            robot.advance(w, dt)
+        elif robot.free is not None:
+            robot.free.advance(w, dt)
+    return ws, info, list(op.events)
+
+
+@pytest.mark.parametrize("case", ["push", "give_up", "guide", "least_jerk"])
+def test_native_state_machine_is_the_python_it_replaced(case: str) -> None:
+    """progauto._core._OperatorCore (crates/progauto-sim/src/operator.rs) against the
+    faee495 Python of Operator.step (tests/_operator_oracle.py): every wrench bit for bit,
+    every cue, mode, pace, path time and hand target, every event, over a push the robot
+    gives way to, a push it does not (give up), and guiding with noise, pace adaptation,
+    rests at the vias, a modification while teaching and autonomy on and off (release,
+    let go, watching the robot, cues again)."""
+    from _operator_oracle import OldOperator
+
+    ws_new, info_new, ev_new = _drive(Operator, case)
+    ws_old, info_old, ev_old = _drive(OldOperator, case)
+    kinds = {e[1] for e in ev_old}
+    want = {"push": {"let_go", "grab", "push_end", "cue"}, "give_up": {"grab", "give_up"},
+            "guide": {"release", "let_go", "cue"}, "least_jerk": {"release", "cue"}}[case]  # fmt: skip
+    assert want <= kinds, (case, kinds)  # the case exercises what it claims
+    if case in ("guide", "least_jerk"):
+        assert any(e[1] == "cue" and e[2:] == (1, 1) for e in ev_old)  # the modified segment
+    assert ev_new == ev_old
+    for k, (a, b) in enumerate(zip(ws_new, ws_old)):
+        assert np.array_equal(a, b), (case, k, a.view(np.float64), b.view(np.float64))
+    assert info_new == info_old
+
+
+def test_native_gemv_is_numpys_dot_bit_for_bit() -> None:
+    """The person's trajectory sample and the native loop's J q_dot call numpy's own BLAS
+    gemv (progauto._blas): the same bits as ndarray.dot, on the shapes they use; a plain
+    sum differs (so the comparison can fail)."""
+    import glob
+    import os
+
+    from progauto import _blas, _core
+
+    if not glob.glob(os.path.join(os.path.dirname(np.__file__), os.pardir, "numpy.libs", "lib*openblas*")):
+        pytest.skip(f"numpy without its bundled OpenBLAS: {_blas.SOURCE}")
+    assert _core._blas_dgemv_set() and _blas.SOURCE.startswith("numpy's BLAS"), _blas.SOURCE
+    rng = np.random.default_rng(7)
+    plain_differs = 0
+    for rows, cols in ((12, 6), (6, 7), (6, 6)):
+        for _ in range(2000):
+            m = rng.standard_normal((rows, cols)) * 10.0 ** rng.uniform(-4, 4)
+            x = rng.standard_normal(cols)
+            got = _core._gemv(m, x)
+            assert np.array_equal(got.view(np.int64), m.dot(x).view(np.int64))
+            plain = np.array([sum(m[i, j] * x[j] for j in range(cols)) for i in range(rows)])
+            plain_differs += not np.array_equal(plain, got)
+    assert plain_differs > 100

@@ -22,6 +22,11 @@ __all__ = [
     "PinocchioTerms",
     "_LoopKernel",
     "_HandImpedance",
+    "_OperatorCore",
+    "_PathSampler",
+    "_set_blas_dgemv",
+    "_blas_dgemv_set",
+    "_gemv",
     "_wrist_wrench",
     "NATIVE_DYNAMICS",
     "task_space",
@@ -493,10 +498,27 @@ class _LoopKernel:
     ) -> _LoopKernel: ...
     def set_payload(self, body: int, mass: float, tare_mass: float, tare_com: tuple[float, float, float]) -> None: ...
     def step(self, k: int, t: float, dt: float) -> int: ...
+    def run(
+        self,
+        k: int,
+        k_end: int,
+        t: float,
+        dt: float,
+        core: _OperatorCore,
+        operator: Any,
+        teaching: bool,
+        t_teach: float,
+        let_go_at: float,
+        track_gripper: bool,
+        plant_closed: bool,
+        watch_autonomy: bool,
+        stop_cycle: int,
+        progress_every: int,
+    ) -> tuple[int, float, int, bool]: ...
 
 @final
 class _HandImpedance:
-    """Private to progauto.operator (the simulated person's hand arithmetic)."""
+    """Private (tests): the simulated person's hand arithmetic alone."""
 
     def __new__(
         cls,
@@ -539,6 +561,78 @@ class _HandImpedance:
         wy: float,
         wz: float,
     ) -> list[float]: ...
+
+@final
+class _PathSampler:
+    """Private to progauto.trajectory (MinJerkPath.sample, progauto-sim's path)."""
+
+    def __new__(
+        cls, times: _F64, mats: _F64, bases: _F64, end_position: list[float], stop_at_via: bool
+    ) -> _PathSampler: ...
+    def sample(self, t: float) -> list[float]: ...
+
+@final
+class _OperatorCore:
+    """Private to progauto.operator (the simulated person's per-step state machine)."""
+
+    def __new__(
+        cls,
+        hand: list[float],
+        behaviour: list[float],
+        ends_p: list[list[float]],
+        ends_q: list[list[float]],
+        modification: tuple[int, int, float] | None,
+    ) -> _OperatorCore: ...
+    def step(
+        self,
+        host: Any,
+        t: float,
+        px: float,
+        py: float,
+        pz: float,
+        qw: float,
+        qx: float,
+        qy: float,
+        qz: float,
+        vx: float,
+        vy: float,
+        vz: float,
+        wx: float,
+        wy: float,
+        wz: float,
+        autonomous: bool,
+        out: _F64,
+    ) -> bool: ...
+    def start_modified_rest(self, host: Any, t: float, p: list[float], q: list[float], v: list[float]) -> None: ...
+    def set_cycle_segment(self, cycle: int, segment: int) -> None: ...
+    def events_since(self, start: int) -> list[tuple[float, str, int, int]]: ...
+    @property
+    def mode(self) -> str: ...
+    @property
+    def cycle(self) -> int: ...
+    @property
+    def segment(self) -> int: ...
+    @property
+    def pace(self) -> float: ...
+    @property
+    def path_time(self) -> float: ...
+    @property
+    def lag(self) -> float: ...
+    @property
+    def insisting(self) -> bool: ...
+    @property
+    def push_start_time(self) -> float | None: ...
+    @property
+    def last(self) -> tuple[list[float], list[float], list[float]] | None: ...
+
+def _set_blas_dgemv(address: int, ilp64: bool) -> bool:
+    """Private to progauto._blas (numpy's cblas_dgemv for the native code)."""
+
+def _blas_dgemv_set() -> bool:
+    """Private to progauto._blas."""
+
+def _gemv(m: _F64, x: _F64) -> _F64:
+    """Private (tests): y = m x through the native code's gemv."""
 
 def _wrist_wrench(
     w_person: tuple[float, ...] | list[float],

@@ -1,7 +1,8 @@
 """Minimum-jerk trajectories through timed via points, for position and orientation.
 
 This module is part of the *simulated operator* (it models how a person moves a robot's
-end-effector), not of the controller: it imports numpy and the standard library only.
+end-effector), not of the controller: it imports numpy, the standard library and the
+native per-step sample of progauto._core (crates/progauto-sim/src/path.rs).
 
 Shape of the path
 -----------------
@@ -47,12 +48,16 @@ start velocity is ignored there), after ``t_n`` it holds the end pose at rest.
 
 from __future__ import annotations
 
-import bisect
 import math
 from typing import Any, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from . import _blas
+from ._core import _PathSampler
+
+_blas.install()
 
 __all__ = [
     "ROT_LENGTH_SCALE_M",
@@ -542,19 +547,15 @@ class MinJerkPath:
         self.rotation_constant = bool(np.all(np.abs(coefs[:, 3:, :]) < 1e-15))
 
         # For sample(): per interval, a (12, 6) matrix mapping the powers of tau to the
-        # 6 channel values and their 6 first derivatives (one small numpy dot per call).
-        self._py_times = t.tolist()
-        self._py_dots = []
-        powers = np.arange(1, 6, dtype=float)
-        for k in range(n):
-            m = np.zeros((12, 6))
-            m[:6] = coefs[k]
-            m[6:, :5] = coefs[k][:, 1:] * powers
-            self._py_dots.append(m.dot)
-        self._py_bases = [tuple(bases[k].tolist()) for k in range(n)]
-        self._py_end = self._piece_sample(n - 1, float(t[-1] - t[-2]))[:7] + (0.0,) * 6
-        self._py_start = self._piece_sample(0, 0.0)[:7] + (0.0,) * 6
-        self._last_k = 0
+        # 6 channel values and their 6 first derivatives, evaluated natively
+        # (progauto_sim::path, with numpy's own BLAS gemv: progauto._blas).
+        mats = np.zeros((n, 12, 6))
+        mats[:, :6] = coefs
+        mats[:, 6:, :5] = coefs[:, :, 1:] * np.arange(1, 6, dtype=float)
+        self._sampler = _PathSampler(
+            np.ascontiguousarray(t), mats, np.ascontiguousarray(bases), pos[-1].tolist(), self.stop_at_via
+        )
+        self.sample = self._sampler.sample
 
     # ------------------------------------------------------------------ vectorised
 
@@ -616,54 +617,12 @@ class MinJerkPath:
 
     # ------------------------------------------------------------------ per step
 
-    def sample(self, t: float) -> Tuple[float, ...]:
+    def sample(self, t: float) -> Tuple[float, ...]:  # type: ignore[no-redef]
         """One instant in plain floats: ``(px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)``.
 
-        Same values as :meth:`evaluate` (pose and twist), one small numpy dot; about 2-3 us.
+        Same values as :meth:`evaluate` (pose and twist) up to rounding, computed natively
+        per call (crates/progauto-sim/src/path.rs: the quintic pieces through numpy's BLAS
+        gemv, the exponential map and the left Jacobian of SO(3) as there); outside
+        ``[t0, t1]`` the end poses with zero twist. (Bound per instance in ``__init__``.)
         """
-        times = self._py_times
-        if t >= self.t1:
-            return self._py_end
-        if t < self.t0:
-            return self._py_start
-        k = self._last_k
-        if not (times[k] <= t < times[k + 1]):
-            k = bisect.bisect_right(times, t) - 1
-            self._last_k = k
-        return self._piece_sample(k, t - times[k])
-
-    def _piece_sample(self, k: int, tau: float) -> Tuple[float, ...]:
-        t2 = tau * tau
-        px, py, pz, f0, f1, f2, vx, vy, vz, g0, g1, g2 = (
-            self._py_dots[k]((1.0, tau, t2, t2 * tau, t2 * t2, t2 * t2 * tau)).tolist()
-        )
-        bw, bx, by, bz = self._py_bases[k]
-        th2 = f0 * f0 + f1 * f1 + f2 * f2
-        if th2 == 0.0 and g0 == 0.0 and g1 == 0.0 and g2 == 0.0:
-            return (px, py, pz, bw, bx, by, bz, vx, vy, vz, 0.0, 0.0, 0.0)
-        th = math.sqrt(th2)
-        if th < 1e-4:
-            kq = 0.5 - th2 / 48.0
-            cw = 1.0 - th2 / 8.0
-            a = 0.5 - th2 / 24.0
-            b = 1.0 / 6.0 - th2 / 120.0
-        else:
-            kq = math.sin(0.5 * th) / th
-            cw = math.cos(0.5 * th)
-            a = (1.0 - math.cos(th)) / th2
-            b = (th - math.sin(th)) / (th2 * th)
-        ew, ex, ey, ez = cw, kq * f0, kq * f1, kq * f2
-        qw = ew * bw - ex * bx - ey * by - ez * bz
-        qx = ew * bx + ex * bw + ey * bz - ez * by
-        qy = ew * by - ex * bz + ey * bw + ez * bx
-        qz = ew * bz + ex * by - ey * bx + ez * bw
-        c1x = f1 * g2 - f2 * g1
-        c1y = f2 * g0 - f0 * g2
-        c1z = f0 * g1 - f1 * g0
-        c2x = f1 * c1z - f2 * c1y
-        c2y = f2 * c1x - f0 * c1z
-        c2z = f0 * c1y - f1 * c1x
-        return (
-            px, py, pz, qw, qx, qy, qz, vx, vy, vz,
-            g0 + a * c1x + b * c2x, g1 + a * c1y + b * c2y, g2 + a * c1z + b * c2z,
-        )  # fmt: skip
+        return self._sampler.sample(float(t))  # type: ignore[no-any-return]

@@ -2373,6 +2373,11 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<native_dynamics::PyPinocchioTerms>()?;
     m.add_class::<loop_kernel::PyLoopKernel>()?;
     m.add_class::<person::PyHandImpedance>()?;
+    m.add_class::<person::PyPathSampler>()?;
+    m.add_class::<person::PyOperatorCore>()?;
+    m.add_function(wrap_pyfunction!(person::_set_blas_dgemv, m)?)?;
+    m.add_function(wrap_pyfunction!(person::_blas_dgemv_set, m)?)?;
+    m.add_function(wrap_pyfunction!(person::_gemv, m)?)?;
     m.add("NATIVE_DYNAMICS", native_dynamics::NATIVE_DYNAMICS)?;
     m.add_function(wrap_pyfunction!(task_space, m)?)?;
     m.add_function(wrap_pyfunction!(loop_kernel::wrist_wrench, m)?)?;

@@ -62,7 +62,8 @@ pub struct HandInput {
     pub v: [f64; 6],
 }
 
-fn smooth01(x: f64) -> f64 {
+/// `operator._smooth01`: the quintic smoothstep on [0, 1], 0 below, 1 above.
+pub(crate) fn smooth01(x: f64) -> f64 {
     if x <= 0.0 {
         0.0
     } else if x >= 1.0 {
