@@ -9,11 +9,12 @@ Usage: ``python benches/native_loop_ab.py [--runs 6] [--duration 15]``
    machine's speed hits both alike. The two runs of a pair are the same run to the last
    bit (``tests/test_native_loop.py``); only the time differs. Microseconds per 1 ms step
    (``SimResult.wall_time_s`` over the steps) per run, median and range of each.
-2. One ``--duration`` run of the native loop with its two Python calls a step timed by
-   ``perf_counter_ns`` (``Operator.step``, the simulated person, and
-   ``_LoopKernel.step``, everything else of the step in one native call), the rest of the
-   loop body, and MuJoCo's own ``mj_step`` timer (``data.timer[mjTIMER_STEP]``), which
-   is part of ``_LoopKernel.step``.
+2. One ``--duration`` run of the native loop with its native calls timed by
+   ``perf_counter_ns``: ``_LoopKernel.run``, which runs the steps natively, the simulated
+   person's included, and returns to Python only for an event (a cue, a segment end, the
+   gripper, a fit, autonomy, progress); the rest is the loop body's Python around it
+   (per step, and the number of returns); and MuJoCo's own ``mj_step`` timer
+   (``data.timer[mjTIMER_STEP]``), which is part of ``_LoopKernel.run``.
 
 Writes ``benches/results/native_loop_ab.json``. Nothing here asserts on a time.
 """
@@ -33,29 +34,23 @@ def split(task: Any, spec: Any, duration: float) -> dict[str, Any]:
 
     from progauto import sim
 
-    ns: dict[str, list[int]] = {"Operator.step": [], "_LoopKernel.step": []}
+    ns: list[int] = []
     pc = time.perf_counter_ns
 
-    def timed(fn: Any, key: str) -> Any:
-        rec = ns[key].append
-
-        def f(*a: Any) -> Any:
-            t0 = pc()
-            try:
-                return fn(*a)
-            finally:
-                rec(pc() - t0)
-
-        return f
-
-    class TimedOperator(sim.Operator):  # type: ignore[misc, valid-type]
-        step = timed(sim.Operator.step, "Operator.step")
-
     class Kernel:
-        """Passes set_payload through and times step."""
+        """Passes set_payload through and times run."""
 
         def __init__(self, k: Any) -> None:
-            self.step = timed(k.step, "_LoopKernel.step")
+            run, rec = k.run, ns.append
+
+            def timed_run(*a: Any) -> Any:
+                t0 = pc()
+                try:
+                    return run(*a)
+                finally:
+                    rec(pc() - t0)
+
+            self.run = timed_run
             self.set_payload = k.set_payload
 
     plants: list[Any] = []
@@ -65,28 +60,27 @@ def split(task: Any, spec: Any, duration: float) -> dict[str, Any]:
             super().__init__(*a, **k)
             plants.append(self)
 
-    real = (sim.Operator, sim.Plant, sim._native_loop)
+    real = (sim.Plant, sim._native_loop)
 
     def native_loop(*a: Any) -> tuple[Any, str]:
-        k, why = real[2](*a)
+        k, why = real[1](*a)
         return (Kernel(k) if k is not None else None), why
 
-    sim.Operator, sim.Plant, sim._native_loop = TimedOperator, KeptPlant, native_loop  # type: ignore[misc, assignment]
+    sim.Plant, sim._native_loop = KeptPlant, native_loop  # type: ignore[misc, assignment]
     try:
         res = sim.simulate(task, sim.SimConfig(seed=0, duration_s=duration, robot=spec, native_loop=True))
     finally:
-        sim.Operator, sim.Plant, sim._native_loop = real  # type: ignore[misc]
+        sim.Plant, sim._native_loop = real  # type: ignore[misc]
     steps = len(res.log)
     loop_us = res.wall_time_s * 1e6 / steps
-    parts = {k: float(np.sum(v)) / steps / 1e3 for k, v in ns.items()}
-    medians = {k: float(np.median(v)) / 1e3 for k, v in ns.items()}
+    run_us = float(np.sum(ns)) / steps / 1e3
     tm = plants[-1].data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)]
     return {
         "duration_s": duration,
         "us_per_step": loop_us,
-        "parts_us_per_step": parts,
-        "parts_median_us": medians,
-        "rest_us_per_step": loop_us - sum(parts.values()),
+        "parts_us_per_step": {"_LoopKernel.run": run_us},
+        "run_calls": len(ns),
+        "rest_us_per_step": loop_us - run_us,
         "mujoco_step_us": float(tm.duration) / max(int(tm.number), 1) * 1e6,
     }
 
@@ -117,10 +111,9 @@ def main() -> None:
     sp = split(task, spec, args.duration)
     out["native_split"] = sp
     print(f"native loop, one {args.duration:g} s run: {sp['us_per_step']:.1f} us a step")
-    for k, v in sp["parts_us_per_step"].items():
-        print(f"  {k:18s} {v:6.1f} us (median {sp['parts_median_us'][k]:.1f})")
-    print(f"  {'the rest':18s} {sp['rest_us_per_step']:6.1f} us (loop body: J @ qd, events, timing)")
-    print(f"  MuJoCo's mj_step (in _LoopKernel.step): {sp['mujoco_step_us']:.1f} us")
+    print(f"  _LoopKernel.run      {sp['parts_us_per_step']['_LoopKernel.run']:6.1f} us ({sp['run_calls']} calls: returns to Python)")
+    print(f"  the rest             {sp['rest_us_per_step']:6.1f} us (the loop body's Python at the returns, timing)")
+    print(f"  MuJoCo's mj_step (in _LoopKernel.run): {sp['mujoco_step_us']:.1f} us")
     path = common.RESULTS_DIR / "native_loop_ab.json"
     path.parent.mkdir(exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + "\n")

@@ -835,8 +835,9 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
             sp = lab.get("native_split") or {}
             parts = sp.get("parts_us_per_step") or {}
             md += (
-                f"The native loop (`SimConfig.native_loop`, the default above: the plant-and-controller half of each step "
-                f"in one call, `progauto._core._LoopKernel`) against the Python loop (`{lab['machine']['command']}`, "
+                f"The native loop (`SimConfig.native_loop`, the default above: the steps run natively, the simulated "
+                f"person's included, in `progauto._core._LoopKernel.run`, which returns to Python only for events) "
+                f"against the Python loop (`{lab['machine']['command']}`, "
                 f"{lab.get('date', '')}; {lab['runs']} alternating pairs of {lab['duration_s']:g} s runs, the two runs of a pair "
                 f"identical to the last bit): median **{na['median']:.0f} us** a step ({na['min']:.0f}-{na['max']:.0f}) "
                 f"against **{py_['median']:.0f} us** ({py_['min']:.0f}-{py_['max']:.0f}), {1000.0 / na['median']:.1f}x "
@@ -844,10 +845,10 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
             )
             if parts:
                 md += (
-                    f" One {sp['duration_s']:g} s native run, {sp['us_per_step']:.0f} us a step: the simulated person "
-                    f"(`Operator.step`) {parts.get('Operator.step', 0):.1f} us, `_LoopKernel.step` "
-                    f"{parts.get('_LoopKernel.step', 0):.1f} us (of which MuJoCo's own `mj_step` "
-                    f"{sp['mujoco_step_us']:.1f} us), the loop body {sp['rest_us_per_step']:.1f} us."
+                    f" One {sp['duration_s']:g} s native run, {sp['us_per_step']:.0f} us a step: `_LoopKernel.run` "
+                    f"{parts.get('_LoopKernel.run', 0):.1f} us ({sp.get('run_calls', 0)} returns to Python; of which "
+                    f"MuJoCo's own `mj_step` {sp['mujoco_step_us']:.1f} us), the loop body's Python at the returns "
+                    f"{sp['rest_us_per_step']:.1f} us."
                 )
             md += "\n\n"
         goals.append(["Closed loop >= 20x real time (aim 50x)",
@@ -877,7 +878,7 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
         )
         md += (
             f"\n\nA {pr['duration_s']:g} s run through the unchanged `progauto.sim.simulate` in its Python loop "
-            "(`SimConfig.native_loop=False`; the native loop runs every part here but the person in one call, "
+            "(`SimConfig.native_loop=False`; the native loop runs all these parts natively, in `_LoopKernel.run`, "
             "split above) with the parts timed by thin "
             f"wrappers (subclasses of `Dynamics`, `Operator`, `Plant` and a proxy of the `Controller` put into "
             f"`progauto.sim`): {pr['us_per_step']:.1f} us per step, {pr['real_time_factor_instrumented']:.1f}x real time; "
@@ -902,15 +903,14 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
         if rtf and not rtf["met"] and sp.get("parts_us_per_step"):
             need = 1e6 / 1000 / GOAL_RTF  # us per step for 20x
             parts = sp["parts_us_per_step"]
-            kern, person, mj = parts.get("_LoopKernel.step", 0.0), parts.get("Operator.step", 0.0), sp["mujoco_step_us"]
+            kern, mj = parts.get("_LoopKernel.run", 0.0), sp["mujoco_step_us"]
             md += (
                 f"**Why the goal is missed:** 20x real time leaves {need:.0f} us per 1 ms step; the loop takes "
                 f"{rtf['us_per_step_median']:.0f} us (median above; {sp['us_per_step']:.0f} us in the split run). "
-                f"The native half of the step alone, `_LoopKernel.step`, takes {kern:.0f} us: MuJoCo's own `mj_step` "
-                f"{mj:.0f} us, the rest Pinocchio's dynamics terms (C++), the core's `step_robot` and the energy "
-                f"bookkeeping, all compiled. With the person ({person:.0f} us) and the loop body "
-                f"({sp['rest_us_per_step']:.0f} us) free the loop would run at {1e3 / max(kern, 1e-9):.0f}x; with "
-                f"everything but MuJoCo free, {1e3 / max(mj, 1e-9):.0f}x.\n\n"
+                f"The native loop, `_LoopKernel.run`, takes {kern:.0f} us of it: MuJoCo's own `mj_step` "
+                f"{mj:.0f} us, the rest Pinocchio's dynamics terms (C++), the core's `step_robot`, the simulated "
+                f"person and the energy bookkeeping, all compiled; with everything but MuJoCo free, "
+                f"{1e3 / max(mj, 1e-9):.0f}x.\n\n"
             )
     mem = cl.get("memory")
     if mem:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import math
+
 import numpy as np
 import pytest
 
@@ -12,7 +14,7 @@ import progauto as pa
 from progauto import _core, scenarios
 from progauto.errors import ShapeError
 from progauto.metrics import run_metrics
-from progauto.operator import OperatorParams
+from progauto.operator import Operator, OperatorParams, Segment, Task
 from progauto.robot import ARM6_XML, load_robot
 from progauto.sim import Faults, SimConfig, simulate
 
@@ -147,9 +149,17 @@ def test_it_is_the_default_where_it_applies_and_says_why_not() -> None:
         def __init__(self, *args):
             raise OSError("libmujoco.so: cannot open shared object file")
 
-    for name, value, why in (("Plant", OwnSensor, "OwnSensor.wrist_wrench overrides"), ("_core", None, "could not be set up")):
-        if name == "Plant":
-            orig_value, target = sim.Plant, sim
+    class OwnPerson(sim.Operator):
+        def step(self, *args, **kwargs):
+            return super().step(*args, **kwargs)
+
+    for name, value, why in (
+        ("Plant", OwnSensor, "OwnSensor.wrist_wrench overrides"),
+        ("Operator", OwnPerson, "OwnPerson.step overrides"),
+        ("_core", None, "could not be set up"),
+    ):
+        if name in ("Plant", "Operator"):
+            orig_value, target = getattr(sim, name), sim
         else:
             orig_value, target = _core._LoopKernel, _core
             name, value = "_LoopKernel", Unloadable
@@ -194,6 +204,7 @@ def test_the_kernel_rejects_arrays_of_the_wrong_shape_and_resized_ones() -> None
         "log_time": np.zeros(rows),
         "robot_p": np.zeros((rows, 3)),
         "robot_q": np.zeros((rows, 4)),
+        "robot_v": np.zeros((rows, 6)),
         "torques": np.zeros((rows, n)),
         "ctrl_torques": np.zeros((rows, n)),
         "external": np.zeros((rows, 6)),
@@ -212,6 +223,15 @@ def test_the_kernel_rejects_arrays_of_the_wrong_shape_and_resized_ones() -> None
     assert arrays["log_time"][0] == 0.0 and arrays["torques"][0].any()
     with pytest.raises(IndexError):
         kernel.step(rows, 0.0, plant.dt)
+    # The run loop: the person first, then the step, until the end of the arrays (k_end
+    # beyond the rows is cut to them; nothing else stops this idle run before).
+    p0, q0 = dyn.terms.p.copy(), dyn.terms.quat.copy()
+    p1 = p0 + [0.0, 0.1, 0.0]
+    op = Operator(Task([Segment(via=[(p0, q0), (p1, q0)], duration_s=1.0), Segment(via=[(p1, q0), (p0, q0)], duration_s=1.0)]))
+    k, t, flags, cue = kernel.run(1, rows + 100, 0.001, plant.dt, op._core, op, True, 0.0, math.inf, False, False, False, -1, 0)
+    assert (k, cue) == (rows, False) and t == pytest.approx(rows * plant.dt)
+    assert np.all(arrays["robot_v"][1:].any(axis=1)) and arrays["log_time"][rows - 1] > 0.0
+    assert kernel.run(rows, rows, t, plant.dt, op._core, op, True, 0.0, math.inf, False, False, False, -1, 0)[0] == rows
     arrays["torques"].resize((rows - 5, n), refcheck=False)
     with pytest.raises(pa.StateError, match="`torques` was resized"):
         kernel.step(1, 0.001, plant.dt)
@@ -232,7 +252,7 @@ def test_a_mujoco_error_in_the_kernel_is_an_exception_not_an_exit() -> None:
     arrays = {
         "person": np.zeros((rows, 6)), "log_rows": np.zeros((rows, _core.signal_length())),
         "log_time": np.zeros(rows), "robot_p": np.zeros((rows, 3)), "robot_q": np.zeros((rows, 4)),
-        "torques": np.zeros((rows, n)), "ctrl_torques": np.zeros((rows, n)),
+        "robot_v": np.zeros((rows, 6)), "torques": np.zeros((rows, n)), "ctrl_torques": np.zeros((rows, n)),
         "external": np.zeros((rows, 6)), "unmodelled": np.zeros((rows, 6)),
     }  # fmt: skip
     kernel, why = sim._native_loop(SimConfig(robot=spec), dyn, plant, arrays, ctrl)

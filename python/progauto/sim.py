@@ -104,15 +104,16 @@ class SimConfig:
     stop_after_autonomous_cycles: Optional[int] = None
     faults: Faults = field(default_factory=Faults)
     native_loop: Optional[bool] = None
-    """Run the plant-and-controller half of each step in one native call
-    (``progauto._core._LoopKernel``: the wrist sensor, ``step_robot``, MuJoCo's step, the
-    constraint and unmodelled wrenches, the log row and the next dynamics terms) instead
-    of a dozen calls from Python. The same numbers bit for bit
-    (``tests/test_native_loop.py``).
+    """Run the steps natively (``progauto._core._LoopKernel.run``: per step ``v = J
+    q_dot``, the simulated person's step, the wrist sensor, ``step_robot``, MuJoCo's step,
+    the constraint and unmodelled wrenches, the log row and the next dynamics terms),
+    returning to Python only for the loop's events (a cue, a segment end, the gripper, a
+    fit, autonomy, progress), instead of the Python loop's dozen calls a step. The same
+    numbers bit for bit (``tests/test_native_loop.py``).
     None: wherever it applies (the native dynamics path, no ``faults`` other than
     ``let_go_at_s``, a noiseless unfiltered sensor, the arm's joints and motors
-    consecutive in MuJoCo's arrays, no subclass overriding a per-step method of ``Plant``
-    or ``Dynamics``), else the Python loop; False: the Python loop; True: the native loop
+    consecutive in MuJoCo's arrays, no subclass overriding a per-step method of ``Plant``,
+    ``Dynamics`` or ``Operator``), else the Python loop; False: the Python loop; True: the native loop
     or a ``ValueError`` saying why not. A MuJoCo error inside a native step is a
     :class:`~progauto.errors.StateError` with MuJoCo's message (the Python loop raises
     MuJoCo's own ``FatalError``)."""
@@ -209,11 +210,16 @@ def _initial_configuration(spec: RobotSpec, task: Task) -> NDArray[np.float64]:
 
 # The classes whose per-step methods the native loop performs (module names can be
 # patched, e.g. by the benchmarks' instrumentation; these stay the originals).
-_PLANT, _DYNAMICS = Plant, Dynamics
+_PLANT, _DYNAMICS, _OPERATOR = Plant, Dynamics, Operator
 
 
 def _native_loop(
-    config: SimConfig, dyn: Dynamics, plant: Plant, arrays: dict[str, NDArray[np.float64]], ctrl: Controller
+    config: SimConfig,
+    dyn: Dynamics,
+    plant: Plant,
+    arrays: dict[str, NDArray[np.float64]],
+    ctrl: Controller,
+    op: Optional[Operator] = None,
 ) -> tuple[Any, str]:
     """The native loop kernel for this run, or None and why it does not apply."""
     import os
@@ -259,6 +265,7 @@ def _native_loop(
     for obj, base, methods in (
         (plant, _PLANT, ("wrist_wrench", "_step_trusted", "step")),
         (dyn, _DYNAMICS, ("compute",)),
+        *(() if op is None else ((op, _OPERATOR, ("step",)),)),
     ):
         for name in methods:
             if not why and getattr(type(obj), name) is not getattr(base, name):
@@ -378,20 +385,16 @@ def simulate(
             "log_time": log.time,
             "robot_p": robot_p,
             "robot_q": robot_q,
+            "robot_v": robot_v,
             "torques": torques,
             "ctrl_torques": ctrl_torques,
             "external": external,
             "unmodelled": unmodelled,
         }
-        kernel, why = _native_loop(config, dyn, plant, arrays, ctrl)
+        kernel, why = _native_loop(config, dyn, plant, arrays, ctrl, op)
         if kernel is None and config.native_loop:
             raise ValueError(f"SimConfig.native_loop=True: {why}")
-    kstep = kernel.step if kernel is not None else None
-    # v = J q_dot through ndarray.dot: the same BLAS gemv as np.matmul, with which the
-    # README's runs were measured, equal to the last bit (tests/test_native_loop.py), at a
-    # smaller call cost. In the native loop J is the native dynamics' own array, updated
-    # in place.
-    J_dot_into = dyn.terms.J.dot
+    krun = kernel.run if kernel is not None else None
 
     # One step in Idle to tell the controller where the robot is, then start teaching.
     terms = dyn.compute(plant.q, plant.qd)
@@ -417,28 +420,36 @@ def simulate(
     plant_closed = plant.gripper_closed  # (only the block below closes and opens it)
     wall0 = time.perf_counter()
     k_done = 0
-    for k in range(steps):
+    op_core = op._core
+    let_go_native = math.inf if let_go_at is None else float(let_go_at)
+    stop_after = config.stop_after_autonomous_cycles
+    progress_every = 1000 if (bar is not None or callback is not None) else 0
+    k = 0
+    while k < steps:
         if not teaching and t >= t_teach - 1e-12:
             ctrl.start_teaching(len(task.segments), gripper_closed=bool(has_gripper and config.gripper_closed_at_start))
             teaching = True
-        if kstep is not None:
-            # The native loop (SimConfig.native_loop): the person, then one call; terms
-            # holds the dynamics of the current state (the kernel computed them).
-            v = robot_v[k]
-            J_dot_into(qd_view, out=v)
-            w_person = person[k]
-            _, cue = op_step(t, terms.p, terms.quat, v, ctrl.autonomous, w_person)
-            if let_go_at is not None and t >= let_go_at:
-                w_person[:] = 0.0
-                cue = False
-            flags = kstep(k, t, dt)
+        if krun is not None:
+            # The native loop (SimConfig.native_loop): steps run natively, the person's
+            # included, until one has something for Python below (an event, progress);
+            # terms holds the dynamics of the current state (the kernel computed them).
+            stop_cycle = -1
+            if stop_after is not None and autonomy_cycle is not None:
+                stop_cycle = autonomy_cycle + stop_after + 1
+            k_next, t, flags, cue = krun(
+                k, steps, t, dt, op_core, op, teaching, t_teach, let_go_native,
+                teaching and has_gripper, plant_closed, autonomy_cycle is None, stop_cycle,
+                progress_every,
+            )  # fmt: skip
+            if k_next == k:
+                continue  # (teaching starts, or the run's end)
+            k = k_next - 1
             if flags & 1:
                 # The goal of the DMP that ran (a re-fit may replace it within this step).
                 seg_dmp = ctrl.segment_dmp(int(log_rows[k, segment_col]))
                 if seg_dmp is not None:
                     segment_goals.append((k, seg_dmp.goal_position, seg_dmp.goal_orientation))
             rec_closed = bool(flags & 2)
-            t += dt  # (the Python loop's t += step_dt - dt adds 0.0 here)
             k_done = k + 1
         else:
             # The Python loop.
@@ -583,6 +594,7 @@ def simulate(
             bar.update(1000)
         if callback is not None and k % 1000 == 999:
             callback(k + 1, steps)
+        k += 1
     log.n = k_done
     external[:k_done] += person[:k_done]
     wall = time.perf_counter() - wall0

@@ -1,10 +1,14 @@
-//! `_LoopKernel`: the plant-and-controller half of one step of `progauto.sim.simulate`'s
-//! closed loop in one call, for the loop's default configuration (no fault injection, a
-//! noiseless, unfiltered wrist sensor, the native dynamics path).
+//! `_LoopKernel`: the steps of `progauto.sim.simulate`'s closed loop run natively, for the
+//! loop's default configuration (no fault injection, a noiseless, unfiltered wrist
+//! sensor, the native dynamics path).
 //!
-//! Per step k, exactly what the Python loop does between the simulated person's step and
-//! the loop's event handling, with the same arithmetic in the same order:
+//! `run` steps until the loop has something to do in Python (an event: a cue, a segment
+//! end, the gripper, a fit, autonomy, the stop condition, progress). Per step k, exactly
+//! what the Python loop does, with the same arithmetic in the same order:
 //!
+//! 0. `v = J q_dot` (numpy's own BLAS gemv, `person::NumpyGemv`, as `ndarray.dot`) and
+//!    the simulated person's step (`progauto_sim::operator`, `Operator.step`), which
+//!    fills the person's row k (zero from the let-go fault's time on),
 //! 1. the wrist sensor `F_h = w_P + w_obj - w_tare` (`Plant.wrist_wrench`),
 //! 2. `Controller.step_robot` with the dynamics terms of the current state,
 //! 3. `tau = tau_ctrl + g` into MuJoCo's `ctrl`, `mj_applyFT` of the person's wrench,
@@ -14,10 +18,11 @@
 //! 5. the log row (`Controller.record_into`), the time, pose and torques of step k,
 //! 6. the dynamics terms of the new state, for the next step (`Dynamics.compute`).
 //!
-//! The person (`Operator.step`, which also fills the person's row k), `v = J q_dot`
-//! (numpy's `ndarray.dot`, for its exact bits) and every event (gripper, cues, fits,
-//! progress) stay in Python. No formula is written here: the sensor model is
-//! `progauto_sim::wrist` (the Python of `Plant.wrist_wrench`, operation for operation),
+//! `step` is items 1-6 alone. The events' handling (gripper and feeder, cues, fits,
+//! progress) stays in Python, and so does what the person plans (each segment's intended
+//! path, called back through `person::PyHost` when a segment starts). No formula is
+//! written here: the person is `progauto_sim::operator`, the sensor model
+//! `progauto_sim::wrist` (each the Python it replaced, operation for operation),
 //! everything else calls the core, the C++ dynamics or MuJoCo (tests/test_native_loop.py
 //! compares whole runs of both loops bit for bit).
 //!
@@ -36,6 +41,8 @@ use pyo3::prelude::*;
 use progauto_sim::wrist;
 
 use super::native_dynamics::PyPinocchioTerms;
+use super::person::{step_error, NumpyGemv, PyHost, PyOperatorCore};
+use progauto_sim::path::Gemv;
 use super::{check_finite_arg, pack, raise, shape_error, signal_len, JointInputs, PyController};
 
 type StepFn = unsafe extern "C" fn(*const c_void, *mut c_void);
@@ -174,6 +181,7 @@ pub struct PyLoopKernel {
     log_time: Arr,
     robot_p: Arr,
     robot_q: Arr,
+    robot_v: Arr,
     torques: Arr,
     ctrl_torques: Arr,
     external: Arr,
@@ -349,6 +357,7 @@ impl PyLoopKernel {
             log_time: view("log_time", &[rows])?,
             robot_p: view("robot_p", &[rows, 3])?,
             robot_q: view("robot_q", &[rows, 4])?,
+            robot_v: view("robot_v", &[rows, 6])?,
             torques: view("torques", &[rows, n])?,
             ctrl_torques: view("ctrl_torques", &[rows, n])?,
             external: view("external", &[rows, 6])?,
@@ -405,6 +414,75 @@ impl PyLoopKernel {
             _ => self.step_n::<7>(py, k, t, dt),
         }
     }
+
+    /// Steps ``k``, ``k + 1``, ... of the loop, each with the person first (``operator``,
+    /// whose ``_OperatorCore`` is ``core``: ``v = J q_dot`` into row k of
+    /// ``views["robot_v"]``, the person's wrench into row k of ``views["person"]``, zero
+    /// from ``let_go_at`` on), then :meth:`step`; ``t`` advances by ``dt`` a step.
+    ///
+    /// Returns ``(k, t, flags, cue)`` after the first step on which the loop has something
+    /// to do in Python (``k`` is then the next step's index, the step that had it
+    /// ``k - 1``, with its ``flags`` as :meth:`step` returns them and the person's cue):
+    /// a cue, a segment end (flag 1), the gripper command differing from ``plant_closed``
+    /// (when ``track_gripper``), a pending fit, the robot autonomous (when
+    /// ``watch_autonomy``), the controller's cycle reaching ``stop_cycle`` (when >= 0),
+    /// ``k`` a multiple of ``progress_every`` (when > 0), ``k`` reaching ``k_end``, or
+    /// teaching due to start (not ``teaching`` and ``t >= t_teach - 1e-12``). Returns
+    /// ``(k, t, 0, False)`` without stepping when called with ``k >= k_end`` or with
+    /// teaching due to start.
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (k, k_end, t, dt, core, operator, teaching, t_teach, let_go_at, track_gripper, plant_closed, watch_autonomy, stop_cycle, progress_every))]
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        mut k: usize,
+        k_end: usize,
+        mut t: f64,
+        dt: f64,
+        core: &Bound<'_, PyOperatorCore>,
+        operator: &Bound<'_, PyAny>,
+        teaching: bool,
+        t_teach: f64,
+        let_go_at: f64,
+        track_gripper: bool,
+        plant_closed: bool,
+        watch_autonomy: bool,
+        stop_cycle: i64,
+        progress_every: usize,
+    ) -> PyResult<(usize, f64, u32, bool)> {
+        let k_end = k_end.min(self.rows);
+        let mut person = core.try_borrow_mut().map_err(|_| busy(py, "operator"))?;
+        let mut host = PyHost { obj: operator };
+        loop {
+            if k >= k_end || (!teaching && t >= t_teach - 1e-12) {
+                return Ok((k, t, 0, false));
+            }
+            if let Some(e) = self.terms_error.take() {
+                return Err(e);
+            }
+            let cue = self.person_step(py, &mut person.inner, &mut host, k, t, let_go_at)?;
+            let flags = match self.n {
+                6 => self.step_n::<6>(py, k, t, dt),
+                _ => self.step_n::<7>(py, k, t, dt),
+            }?;
+            t += dt;
+            k += 1;
+            let ctrl = self.ctrl.try_borrow(py).map_err(|_| busy(py, "Controller"))?;
+            let out = ctrl.inner.last_output();
+            if cue
+                || k >= k_end
+                || (!teaching && t >= t_teach - 1e-12)
+                || flags & 1 != 0
+                || (track_gripper && (flags & 2 != 0) != plant_closed)
+                || out.fit_pending
+                || (watch_autonomy && ctrl.autonomous())
+                || (stop_cycle >= 0 && out.cycle as i64 >= stop_cycle)
+                || (progress_every > 0 && k % progress_every == 0)
+            {
+                return Ok((k, t, flags, cue));
+            }
+        }
+    }
 }
 
 /// The error of a re-entrant call (a MuJoCo callback into the controller mid-step).
@@ -426,6 +504,54 @@ fn col_major(src: &[f64], rows: usize, cols: usize, dst: &mut [f64]) {
 }
 
 impl PyLoopKernel {
+    /// The loop body before the kernel's step: `v = J q_dot` (numpy's gemv) into row k of
+    /// robot_v, the person's step into row k of person (zero from `let_go_at` on, and no
+    /// cue), as simulate's native branch does in Python.
+    fn person_step(
+        &mut self,
+        py: Python<'_>,
+        person: &mut progauto_sim::operator::Operator,
+        host: &mut PyHost<'_, '_>,
+        k: usize,
+        t: f64,
+        let_go_at: f64,
+    ) -> PyResult<bool> {
+        let (mut p, mut quat, mut v) = ([0.0; 3], [0.0; 4], [0.0; 6]);
+        {
+            let terms = self
+                .terms
+                .try_borrow(py)
+                .map_err(|_| busy(py, "PinocchioTerms"))?;
+            let a = terms.arrays(py)?;
+            let n = self.n;
+            let qvel = self.qvel.ptr(py)?;
+            // SAFETY: as in `step_n`: qvel holds n numbers.
+            let qd = unsafe { std::slice::from_raw_parts(qvel, n) };
+            NumpyGemv.gemv(6, n, a.j, qd, &mut v);
+            p.copy_from_slice(a.p);
+            quat.copy_from_slice(a.quat);
+        }
+        let autonomous = self
+            .ctrl
+            .try_borrow(py)
+            .map_err(|_| busy(py, "Controller"))?
+            .autonomous();
+        let mut w = [0.0; 6];
+        let mut cue = person
+            .step(host, t, p, quat, v, autonomous, &mut w)
+            .map_err(step_error)?;
+        if t >= let_go_at {
+            w = [0.0; 6];
+            cue = false;
+        }
+        // SAFETY: as in `step_n` (k < rows, checked by the caller's k_end).
+        unsafe {
+            std::ptr::copy_nonoverlapping(v.as_ptr(), self.robot_v.ptr(py)?.add(6 * k), 6);
+            std::ptr::copy_nonoverlapping(w.as_ptr(), self.person.ptr(py)?.add(6 * k), 6);
+        }
+        Ok(cue)
+    }
+
     fn step_n<const N: usize>(
         &mut self,
         py: Python<'_>,
