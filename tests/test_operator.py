@@ -1298,3 +1298,24 @@ def test_native_gemv_is_numpys_dot_bit_for_bit() -> None:
             plain = np.array([sum(m[i, j] * x[j] for j in range(cols)) for i in range(rows)])
             plain_differs += not np.array_equal(plain, got)
     assert plain_differs > 100
+
+
+def test_a_planner_error_is_raised_again_and_a_nan_time_is_refused() -> None:
+    """A failing plan at the first step leaves no person without a path: the next step
+    raises it again. A path sampled at NaN is a ValueError, and the path still samples."""
+
+    class Failing(Operator):
+        def _segment_path(self, *args):  # type: ignore[no-untyped-def]
+            raise RuntimeError("no plan")
+
+    op = Failing(pick_and_place(), seed=0)
+    for t in (0.0, 0.001):
+        with pytest.raises(RuntimeError, match="no plan"):
+            op.step(t, A, QA, np.zeros(6))
+    assert op.events == []
+    path = MinJerkPath([0.0, 1.0], np.array([A, B]), np.array([QA, QA]))
+    with pytest.raises(ValueError, match="NaN"):
+        path.sample(math.nan)
+    np.testing.assert_allclose(path.sample(0.5)[:3], 0.5 * (A + B), atol=1e-12)
+    with pytest.raises(ValueError, match="contiguous"):
+        op.step(0.002, A, QA, np.zeros(6), out=np.zeros(12)[::2])

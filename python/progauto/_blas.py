@@ -6,8 +6,9 @@ results were measured. The native code calls the very same function, found here 
 BLAS library numpy loaded, so the values are the same to the last bit (a plain sum
 differs in the last bit: the BLAS kernels use fused multiply-adds and their own order).
 
-:func:`install` looks for numpy's BLAS (the ``scipy-openblas`` of numpy's PyPI wheels,
-``numpy.libs/libscipy_openblas*``; then a ``cblas_dgemv`` in the process), checks on a
+:func:`install` looks for numpy's BLAS (the OpenBLAS of numpy's PyPI wheels,
+``numpy.libs/lib*openblas*``: ``scipy_cblas_dgemv64_`` for numpy >= 2, ``cblas_dgemv64_``
+for numpy 1.x; then a ``cblas_dgemv`` in the process), checks on a
 few products that it gives numpy's own ``M.dot(x)`` bit for bit, and hands its address
 to ``progauto._core``. Where none is found or the check fails, the native code sums
 plainly (equal up to rounding; runs then differ from the README's in the last bits).
@@ -18,7 +19,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-from typing import Optional, Tuple
+from typing import Any, Optional, Tuple
 
 import numpy as np
 
@@ -36,12 +37,19 @@ def _candidates() -> list[Tuple[Optional[str], str, bool]]:
     here = os.path.dirname(np.__file__)
     out: list[Tuple[Optional[str], str, bool]] = []
     for lib in sorted(glob.glob(os.path.join(here, os.pardir, "numpy.libs", "lib*openblas*"))):
-        out += [(lib, "scipy_cblas_dgemv64_", True), (lib, "scipy_cblas_dgemv", False), (lib, "cblas_dgemv", False)]
+        # numpy >= 2 wheels: scipy-openblas (ILP64, prefixed); numpy 1.x wheels: openblas64_
+        # (ILP64, suffixed); LP64 builds: the plain name.
+        out += [
+            (lib, "scipy_cblas_dgemv64_", True),
+            (lib, "cblas_dgemv64_", True),
+            (lib, "scipy_cblas_dgemv", False),
+            (lib, "cblas_dgemv", False),
+        ]
     out += [(None, "cblas_dgemv", False)]
     return out
 
 
-def _agrees(fn: ctypes._CFuncPtr, ilp64: bool) -> bool:
+def _agrees(fn: Any, ilp64: bool) -> bool:
     """The function gives numpy's M.dot(x) bit for bit on the shapes the native code uses."""
     I = _I64 if ilp64 else _I32
     fn.argtypes = [ctypes.c_int, ctypes.c_int, I, I, ctypes.c_double, _P, I, _P, I, ctypes.c_double, _P, I]
@@ -73,7 +81,10 @@ def install() -> str:
         if not _agrees(fn, ilp64):
             why = f"{os.path.basename(lib or 'the process')}: {sym} differs from numpy's dot"
             continue
-        _core._set_blas_dgemv(ctypes.cast(fn, ctypes.c_void_p).value, ilp64)
+        address = ctypes.cast(fn, ctypes.c_void_p).value
+        if not address:
+            continue
+        _core._set_blas_dgemv(address, ilp64)
         SOURCE = f"numpy's BLAS ({os.path.basename(lib or 'the process')}: {sym})"
         return SOURCE
     SOURCE = f"plain sums ({why})"

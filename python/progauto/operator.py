@@ -691,7 +691,7 @@ class Operator:
         hand = (
             P.hand_stiffness_N_per_m, P.hand_damping_Ns_per_m, P.hand_rot_stiffness_Nm_per_rad,
             P.hand_rot_damping_Nms_per_rad, P.yield_time_s, P.yield_speed_ref_m_per_s**2,
-            P.yield_rate_ref_rad_per_s**2, P.rest_yield, 1.0 / pf if pace_on else 0.0,
+            P.yield_rate_ref_rad_per_s**2, P.rest_yield, 1.0 / pf if pf is not None and pace_on else 0.0,
             P.pace_min, P.pace_max,
         )  # fmt: skip
         behaviour = (
@@ -758,9 +758,10 @@ class Operator:
 
     @property
     def events(self) -> List[Tuple[float, str, int, int]]:
-        """``(t, kind, cycle, segment)`` of every event so far (see the class docs)."""
+        """``(t, kind, cycle, segment)`` of every event so far (see the class docs); a new
+        list on every read."""
         self._events.extend(self._core.events_since(len(self._events)))
-        return self._events
+        return list(self._events)
 
     def intended_pose(self, t: float) -> Optional[Tuple[FloatArray, FloatArray]]:
         """The intended pose (p, Q) of the current intended trajectory at wall-clock time
@@ -957,8 +958,8 @@ class Operator:
             raise ValueError(
                 f"step: expected t (scalar), p (3,), Q (4,), v (6,) numbers ({e})"
             ) from None
-        w = np.zeros(6) if out is None else out
-        if type(w) is not np.ndarray or w.dtype != np.float64 or w.shape != (6,):
-            raise ValueError("step: out must be a float64 array of shape (6,)")
+        w: NDArray[np.float64] = np.zeros(6) if out is None else out  # type: ignore[assignment]
+        if type(w) is not np.ndarray or w.dtype != np.float64 or w.shape != (6,) or not w.flags.c_contiguous:
+            raise ValueError("step: out must be a contiguous float64 array of shape (6,)")
         cue = self._core_step(self, *args, bool(autonomous), w)
         return w, cue

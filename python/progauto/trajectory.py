@@ -49,7 +49,7 @@ start velocity is ignored there), after ``t_n`` it holds the end pose at rest.
 from __future__ import annotations
 
 import math
-from typing import Any, Optional, Tuple
+from typing import Any, List, Optional, Tuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -555,7 +555,7 @@ class MinJerkPath:
         self._sampler = _PathSampler(
             np.ascontiguousarray(t), mats, np.ascontiguousarray(bases), pos[-1].tolist(), self.stop_at_via
         )
-        self.sample = self._sampler.sample
+        self.sample = self._sampler.sample  # type: ignore[method-assign]
 
     # ------------------------------------------------------------------ vectorised
 
@@ -617,12 +617,12 @@ class MinJerkPath:
 
     # ------------------------------------------------------------------ per step
 
-    def sample(self, t: float) -> Tuple[float, ...]:  # type: ignore[no-redef]
-        """One instant in plain floats: ``(px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)``.
+    def sample(self, t: float) -> List[float]:  # type: ignore[no-redef]
+        """One instant in plain floats: ``[px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz]``.
 
         Same values as :meth:`evaluate` (pose and twist) up to rounding, computed natively
         per call (crates/progauto-sim/src/path.rs: the quintic pieces through numpy's BLAS
         gemv, the exponential map and the left Jacobian of SO(3) as there); outside
         ``[t0, t1]`` the end poses with zero twist. (Bound per instance in ``__init__``.)
         """
-        return self._sampler.sample(float(t))  # type: ignore[no-any-return]
+        return self._sampler.sample(float(t))

@@ -42,8 +42,8 @@ use progauto_sim::wrist;
 
 use super::native_dynamics::PyPinocchioTerms;
 use super::person::{step_error, NumpyGemv, PyHost, PyOperatorCore};
-use progauto_sim::path::Gemv;
 use super::{check_finite_arg, pack, raise, shape_error, signal_len, JointInputs, PyController};
+use progauto_sim::path::Gemv;
 
 type StepFn = unsafe extern "C" fn(*const c_void, *mut c_void);
 type ApplyFtFn = unsafe extern "C" fn(
@@ -467,7 +467,10 @@ impl PyLoopKernel {
             }?;
             t += dt;
             k += 1;
-            let ctrl = self.ctrl.try_borrow(py).map_err(|_| busy(py, "Controller"))?;
+            let ctrl = self
+                .ctrl
+                .try_borrow(py)
+                .map_err(|_| busy(py, "Controller"))?;
             let out = ctrl.inner.last_output();
             if cue
                 || k >= k_end

@@ -113,7 +113,7 @@ use progauto_sim::operator::{Constants, Host, ModificationTiming, Operator, Step
 use progauto_sim::path::{Gemv, Path, PlainGemv};
 use std::sync::OnceLock;
 
-/// numpy's own `cblas_dgemv`, found by python/progauto/trajectory.py in the BLAS library
+/// numpy's own `cblas_dgemv`, found by python/progauto/_blas.py in the BLAS library
 /// numpy loaded (`_set_blas_dgemv`); its integer width.
 #[derive(Clone, Copy)]
 enum BlasGemv {
@@ -264,8 +264,11 @@ impl PyPathSampler {
     }
 
     /// `(px, py, pz, qw, qx, qy, qz, vx, vy, vz, wx, wy, wz)` at time `t`.
-    fn sample(&mut self, t: f64) -> [f64; 13] {
-        self.path.sample(t, &NumpyGemv)
+    fn sample(&mut self, t: f64) -> PyResult<[f64; 13]> {
+        if t.is_nan() {
+            return Err(pyo3::exceptions::PyValueError::new_err("sample: t is NaN"));
+        }
+        Ok(self.path.sample(t, &NumpyGemv))
     }
 }
 
@@ -465,7 +468,8 @@ impl PyOperatorCore {
         Ok(cue)
     }
 
-    /// `Operator._start_modified_rest` (tests start the person mid-task).
+    /// The modified rest of the current segment starts now (`Operator._start_modified_rest`;
+    /// tests start the person mid-task).
     fn start_modified_rest(
         &mut self,
         host: &Bound<'_, PyAny>,

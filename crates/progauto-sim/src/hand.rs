@@ -1,9 +1,9 @@
-//! The simulated person's hand (progauto.operator, `Operator._impedance`): the per-step
-//! arithmetic of the impedance with yielding and pace, operation for operation the Python
-//! it replaced (no fused multiply-add; `sqrt`, `sin`, `cos`, `atan2` from the same libm as
-//! CPython's `math`), so the person's wrench is the same to the last bit
-//! (tests/test_operator.py compares it with that Python at arbitrary states). The model,
-//! its parameters and its state are documented and kept in python/progauto/operator.py.
+//! The simulated person's hand: the per-step arithmetic of the impedance with yielding and
+//! pace ([`crate::operator`] calls it each step), operation for operation the Python
+//! `Operator._impedance` it replaced (no fused multiply-add; `sqrt`, `sin`, `cos`, `atan2`
+//! from the same libm as CPython's `math`), so the person's wrench is the same to the last
+//! bit (tests/test_operator.py compares it with that Python at arbitrary states). The
+//! model and its parameters are documented in python/progauto/operator.py.
 //!
 //! Translation: the yield target `y` follows `g P (p - p_i)` with the time constant
 //! `T_y` (`P = (s2e I - v_i v_i^T) / (|v_i|^2 + v_ref^2)`, `s2e = |v_i|^2 + h_c v_ref^2`,

@@ -118,7 +118,7 @@ pub struct Constants {
 pub trait Host: Gemv {
     type Error;
     /// The intended path of `(cycle, segment)` from the robot's pose at `t_start`, into
-    /// `path`; returns `(dwell_s, modified)` (`Operator._start_segment`).
+    /// `path`; returns `(dwell_s, modified)` (`Operator._segment_path`).
     fn segment_path(
         &mut self,
         cycle: i64,
@@ -129,7 +129,7 @@ pub trait Host: Gemv {
         path: &mut Path,
     ) -> Result<(f64, bool), Self::Error>;
     /// After the push: from the robot's pose and twist through the new via point, into
-    /// `path`; returns `dwell_s` (`Operator._start_modified_rest`).
+    /// `path`; returns `dwell_s` (`Operator._modified_rest_path`).
     #[allow(clippy::too_many_arguments)]
     fn modified_rest_path(
         &mut self,
@@ -356,8 +356,10 @@ impl Operator {
         };
         self.t_prev = t;
         if !self.started {
-            self.started = true;
+            // (Started once the first path is planned: a planner's error is raised again
+            // on the next step, not left behind as a person without a path.)
             self.start_segment(host, t + self.c.start_delay_s, p, q)?;
+            self.started = true;
             self.events.push(Event {
                 t,
                 kind: EventKind::Start,
@@ -462,7 +464,8 @@ impl Operator {
         Ok(cue)
     }
 
-    /// The hand's wrench at path time `s` (`Operator._impedance`).
+    /// The hand's wrench at path time `s` (the Python `Operator._impedance` it replaced,
+    /// tests/_operator_oracle.py).
     #[allow(clippy::too_many_arguments)]
     fn impedance<G: Gemv>(
         &mut self,

@@ -161,8 +161,12 @@ impl Path {
         }
         let mut k = self.last_k;
         if !(times[k] <= t && t < times[k + 1]) {
-            // bisect.bisect_right(times, t) - 1
-            k = times.partition_point(|&x| x <= t) - 1;
+            // bisect.bisect_right(times, t) - 1; kept in range for a NaN t (whose sample
+            // is NaN: the binding refuses it).
+            k = times
+                .partition_point(|&x| x <= t)
+                .saturating_sub(1)
+                .min(times.len() - 2);
             self.last_k = k;
         }
         self.piece(k, t - times[k], gemv)
