@@ -708,3 +708,230 @@ impl Operator {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::path::PlainGemv;
+
+    const A: [f64; 3] = [0.5, -0.2, 0.3];
+    const B: [f64; 3] = [0.5, 0.2, 0.3];
+    const Q: [f64; 4] = [1.0, 0.0, 0.0, 0.0];
+
+    /// Plans a 1 s rest-to-rest line from the robot's position to the segment's end, with
+    /// a 0.5 s dwell; counts the plans.
+    struct LineHost {
+        plans: usize,
+        fail: bool,
+    }
+
+    impl Gemv for LineHost {
+        fn gemv(&self, rows: usize, cols: usize, m: &[f64], x: &[f64], y: &mut [f64]) {
+            PlainGemv.gemv(rows, cols, m, x, y)
+        }
+    }
+
+    fn line(t0: f64, from: [f64; 3], to: [f64; 3]) -> Path {
+        let mut m = [0.0; 72];
+        for c in 0..3 {
+            let d = to[c] - from[c];
+            let row = [from[c], 0.0, 0.0, 10.0 * d, -15.0 * d, 6.0 * d];
+            m[6 * c..6 * c + 6].copy_from_slice(&row);
+            for j in 0..5 {
+                m[6 * (6 + c) + j] = (j + 1) as f64 * row[j + 1];
+            }
+        }
+        Path::new(&[t0, t0 + 1.0], &m, &Q, to, false, &PlainGemv).expect("a valid line")
+    }
+
+    impl Host for LineHost {
+        type Error = String;
+        fn segment_path(
+            &mut self,
+            _cycle: i64,
+            segment: usize,
+            t_start: f64,
+            p: [f64; 3],
+            _q: [f64; 4],
+            path: &mut Path,
+        ) -> Result<(f64, bool), String> {
+            if self.fail {
+                return Err("no plan".into());
+            }
+            self.plans += 1;
+            *path = line(t_start, p, if segment == 0 { B } else { A });
+            Ok((0.5, false))
+        }
+        fn modified_rest_path(
+            &mut self,
+            _: i64,
+            _: usize,
+            _: f64,
+            _: [f64; 3],
+            _: [f64; 4],
+            _: [f64; 6],
+            _: &mut Path,
+        ) -> Result<f64, String> {
+            Err("no modification here".into())
+        }
+        fn grab(&mut self, _: i64, _: usize, _: [f64; 3]) -> Result<(f64, [f64; 3]), String> {
+            Err("no modification here".into())
+        }
+    }
+
+    fn person() -> Operator {
+        let hand = HandConstants {
+            k: 200.0,
+            d: 25.0,
+            kr: 3.0,
+            dr: 0.2,
+            ty: 0.2,
+            vref2: 0.02 * 0.02,
+            wref2: 0.1 * 0.1,
+            rest_yield: 1.0,
+            inv_pace_f: 0.0,
+            pace_lo: 0.5,
+            pace_hi: 1.5,
+        };
+        Operator::new(Constants {
+            hand,
+            yield_gain: 1.0,
+            pace_time_s: 1.0,
+            pace_on: false,
+            start_delay_s: 0.5,
+            let_go_after_s: 0.5,
+            release_time_s: 0.1,
+            rest_speed2: 0.005 * 0.005,
+            rest_rate2: 0.05 * 0.05,
+            move_speed2: 0.03 * 0.03,
+            move_rate2: 0.2 * 0.2,
+            pull_away2: 0.01 * 0.01,
+            arrival_tol2: 0.03 * 0.03,
+            cos_arrival: (0.1f64).cos(),
+            push_force_n: 10.0,
+            push_rise_s: 0.2,
+            push_timeout_s: 2.0,
+            ends_p: vec![B, A],
+            ends_q: vec![Q, Q],
+            modification: None,
+        })
+    }
+
+    fn kinds(op: &Operator) -> Vec<&'static str> {
+        op.events().iter().map(|e| e.kind.name()).collect()
+    }
+
+    #[test]
+    fn guides_along_the_path_cues_at_its_end_and_lets_go_once_autonomous() {
+        let mut op = person();
+        let mut host = LineHost {
+            plans: 0,
+            fail: false,
+        };
+        let mut w = [0.0; 6];
+        // Held still until the start delay, then pulled along +y (the robot stays at A).
+        assert!(!op
+            .step(&mut host, 0.0, A, Q, [0.0; 6], false, &mut w)
+            .expect("step"));
+        assert_eq!(kinds(&op), ["start"]);
+        assert!(w.iter().all(|x| x.abs() < 1e-12), "{w:?}");
+        op.step(&mut host, 1.0, A, Q, [0.0; 6], false, &mut w)
+            .expect("step");
+        assert!(
+            w[1] > 10.0 && w[0].abs() < 1e-9 && w[2].abs() < 1e-9,
+            "{w:?}"
+        );
+        // The cue comes when the path (0.5 + 1 s) and the dwell (0.5 s) are over.
+        let mut cue_at = None;
+        for k in 1001..2100 {
+            let t = k as f64 * 1e-3;
+            if op
+                .step(&mut host, t, B, Q, [0.0; 6], false, &mut w)
+                .expect("step")
+            {
+                cue_at.get_or_insert(t);
+            }
+        }
+        let cue_at = cue_at.expect("a cue");
+        assert!((cue_at - 2.0).abs() < 1.5e-3, "{cue_at}");
+        assert_eq!((op.cycle(), op.segment(), host.plans), (0, 1, 2));
+        // Autonomous for let_go_after_s: release, then off after release_time_s.
+        let mut t = 2.1;
+        while op.mode() != Mode::Off && t < 4.0 {
+            op.step(&mut host, t, B, Q, [0.0; 6], true, &mut w)
+                .expect("step");
+            t += 1e-3;
+        }
+        assert_eq!(kinds(&op), ["start", "cue", "release", "let_go"]);
+        assert!(w.iter().all(|&x| x == 0.0));
+        assert!((t - 2.7).abs() < 3e-3, "{t}");
+    }
+
+    #[test]
+    fn bad_inputs_and_a_planner_error_are_errors() {
+        let mut op = person();
+        let mut host = LineHost {
+            plans: 0,
+            fail: true,
+        };
+        let mut w = [0.0; 6];
+        for t in [0.0, 0.001] {
+            assert!(matches!(
+                op.step(&mut host, t, A, Q, [0.0; 6], false, &mut w),
+                Err(StepError::Host(_))
+            ));
+        }
+        assert!(op.events().is_empty());
+        host.fail = false;
+        op.step(&mut host, 0.002, A, Q, [0.0; 6], false, &mut w)
+            .expect("planned now");
+        let input = |r: Result<bool, StepError<String>>| matches!(r, Err(StepError::Input(_)));
+        assert!(input(
+            op.step(&mut host, 0.001, A, Q, [0.0; 6], false, &mut w)
+        ));
+        assert!(input(op.step(
+            &mut host,
+            0.003,
+            [f64::NAN, 0.0, 0.0],
+            Q,
+            [0.0; 6],
+            false,
+            &mut w
+        )));
+        assert!(input(op.step(
+            &mut host,
+            0.003,
+            A,
+            [1.1, 0.0, 0.0, 0.0],
+            [0.0; 6],
+            false,
+            &mut w
+        )));
+    }
+
+    #[test]
+    fn python_square_is_libm_pow_not_the_product() {
+        // Within an ulp of x * x, exact where the square is, even in x.
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut differ = 0;
+        for _ in 0..100_000 {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            let x = (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            let (a, b) = (py_sq(x), x * x);
+            assert!((a - b).abs() <= f64::EPSILON * b, "{x}");
+            assert_eq!(py_sq(-x), a);
+            differ += usize::from(a != b);
+        }
+        for x in [0.0, -3.0, 0.5, 7.25] {
+            assert_eq!(py_sq(x), x * x);
+        }
+        // glibc's pow is not correctly rounded: about 1 in 1000 squares differ in the last
+        // bit (as CPython's x ** 2 does); a compiler that turned the call into x * x
+        // would give none.
+        if cfg!(all(target_os = "linux", target_env = "gnu")) {
+            assert!(differ > 10, "{differ}");
+        }
+    }
+}
