@@ -467,6 +467,10 @@ impl PyLoopKernel {
             }?;
             t += dt;
             k += 1;
+            if k % 1000 == 0 {
+                // Ctrl-C (a KeyboardInterrupt) within a simulated second of steps.
+                py.check_signals()?;
+            }
             let ctrl = self
                 .ctrl
                 .try_borrow(py)
