@@ -13,8 +13,11 @@ Usage: ``python benches/native_loop_ab.py [--runs 6] [--duration 15]``
    ``perf_counter_ns``: ``_LoopKernel.run``, which runs the steps natively, the simulated
    person's included, and returns to Python only for an event (a cue, a segment end, the
    gripper, a fit, autonomy, progress); the rest is the loop body's Python around it
-   (per step, and the number of returns); and MuJoCo's own ``mj_step`` timer
-   (``data.timer[mjTIMER_STEP]``), which is part of ``_LoopKernel.run``.
+   (per step, and the number of returns); MuJoCo's own ``mj_step`` timer
+   (``data.timer[mjTIMER_STEP]``), which is part of ``_LoopKernel.run``; and the
+   kernel's own split of its steps (``_LoopKernel.set_timing``: the person, the
+   controller, MuJoCo, the bookkeeping, the dynamics terms; its clock reads add a
+   fraction of a microsecond a step to this run only).
 
 Writes ``benches/results/native_loop_ab.json``. Nothing here asserts on a time.
 """
@@ -35,6 +38,7 @@ def split(task: Any, spec: Any, duration: float) -> dict[str, Any]:
     from progauto import sim
 
     ns: list[int] = []
+    kernels: list[Any] = []
     pc = time.perf_counter_ns
 
     class Kernel:
@@ -52,6 +56,8 @@ def split(task: Any, spec: Any, duration: float) -> dict[str, Any]:
 
             self.run = timed_run
             self.set_payload = k.set_payload
+            k.set_timing(True)
+            kernels.append(k)
 
     plants: list[Any] = []
 
@@ -75,7 +81,10 @@ def split(task: Any, spec: Any, duration: float) -> dict[str, Any]:
     loop_us = res.wall_time_s * 1e6 / steps
     run_us = float(np.sum(ns)) / steps / 1e3
     tm = plants[-1].data.timer[int(mujoco.mjtTimer.mjTIMER_STEP)]
+    timed_steps, inner = kernels[-1].timing()
     return {
+        "kernel_parts_us_per_step": dict(inner),
+        "kernel_timed_steps": timed_steps,
         "duration_s": duration,
         "us_per_step": loop_us,
         "parts_us_per_step": {"_LoopKernel.run": run_us},
@@ -114,6 +123,9 @@ def main() -> None:
     print(f"  _LoopKernel.run      {sp['parts_us_per_step']['_LoopKernel.run']:6.1f} us ({sp['run_calls']} calls: returns to Python)")
     print(f"  the rest             {sp['rest_us_per_step']:6.1f} us (the loop body's Python at the returns, timing)")
     print(f"  MuJoCo's mj_step (in _LoopKernel.run): {sp['mujoco_step_us']:.1f} us")
+    print(f"  inside _LoopKernel.run, by the kernel's own clock ({sp['kernel_timed_steps']} steps):")
+    for name, us in sp["kernel_parts_us_per_step"].items():
+        print(f"    {us:6.1f} us  {name}")
     path = common.RESULTS_DIR / "native_loop_ab.json"
     path.parent.mkdir(exist_ok=True)
     path.write_text(json.dumps(out, indent=2) + "\n")

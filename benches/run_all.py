@@ -850,6 +850,11 @@ def closed_loop_section(cl: dict[str, Any] | None, wc: dict[str, Any] | None) ->
                     f"MuJoCo's own `mj_step` {sp['mujoco_step_us']:.1f} us), the loop body's Python at the returns "
                     f"{sp['rest_us_per_step']:.1f} us."
                 )
+                kp = sp.get("kernel_parts_us_per_step") or {}
+                if kp:
+                    md += " Inside `_LoopKernel.run`, by its own clock (`set_timing`), a step: " + "; ".join(
+                        f"{name} {v:.1f} us" for name, v in kp.items()
+                    ) + "."
             md += "\n\n"
         goals.append(["Closed loop >= 20x real time (aim 50x)",
                       f"{rtf['rtf_median']:.1f}x (min {rtf['rtf_min']:.1f}, max {rtf['rtf_max']:.1f})",

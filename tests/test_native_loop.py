@@ -228,8 +228,13 @@ def test_the_kernel_rejects_arrays_of_the_wrong_shape_and_resized_ones() -> None
     p0, q0 = dyn.terms.p.copy(), dyn.terms.quat.copy()
     p1 = p0 + [0.0, 0.1, 0.0]
     op = Operator(Task([Segment(via=[(p0, q0), (p1, q0)], duration_s=1.0), Segment(via=[(p1, q0), (p0, q0)], duration_s=1.0)]))
+    assert kernel.timing() is None
+    kernel.set_timing(True)
     k, t, flags, cue = kernel.run(1, rows + 100, 0.001, plant.dt, op._core, op, True, 0.0, math.inf, False, False, False, -1, 0)
     assert (k, cue) == (rows, False) and t == pytest.approx(rows * plant.dt)
+    timed, parts = kernel.timing()  # the kernel's own split of the steps it ran
+    assert timed == rows - 1 and len(parts) == 5 and all(us >= 0.0 for _, us in parts)
+    assert dict(parts)["MuJoCo (mj_applyFT, mj_step2, mj_step1)"] > 0.0
     assert np.all(arrays["robot_v"][1:].any(axis=1)) and arrays["log_time"][rows - 1] > 0.0
     assert kernel.run(rows, rows, t, plant.dt, op._core, op, True, 0.0, math.inf, False, False, False, -1, 0)[0] == rows
     arrays["torques"].resize((rows - 5, n), refcheck=False)

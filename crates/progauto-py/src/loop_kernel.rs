@@ -157,6 +157,8 @@ pub struct PyLoopKernel {
     /// non-finite state): the next step raises it, as the Python loop's next
     /// `Dynamics.compute` would.
     terms_error: Option<PyErr>,
+    /// Per-part wall time of the steps (`set_timing`), for benches/native_loop_ab.py.
+    timing: Option<Timing>,
     // MuJoCo's arrays (views of MjData / MjModel).
     qpos: Arr,
     qvel: Arr,
@@ -336,6 +338,7 @@ impl PyLoopKernel {
             get_global_log_handler: global,
             n,
             terms_error: None,
+            timing: None,
             qpos: view("qpos", &[n])?,
             qvel: view("qvel", &[n])?,
             ctrl_arm: view("ctrl", &[n])?,
@@ -415,6 +418,27 @@ impl PyLoopKernel {
         }
     }
 
+    /// Starts (True, from zero) or stops timing the native steps by part (a few
+    /// clock reads a step; benches/native_loop_ab.py).
+    fn set_timing(&mut self, on: bool) {
+        self.timing = on.then(Timing::default);
+    }
+
+    /// ``(steps, {part: mean microseconds a step})`` of the steps ``run`` timed since
+    /// ``set_timing(True)``, or None when not timing. The parts: the person, the
+    /// controller, MuJoCo, the bookkeeping, the dynamics terms.
+    fn timing(&self) -> Option<(u64, Vec<(&'static str, f64)>)> {
+        self.timing.as_ref().map(|tm| {
+            let n = tm.steps.max(1) as f64;
+            let parts = TIMING_PARTS
+                .iter()
+                .zip(tm.ns)
+                .map(|(name, ns)| (*name, ns as f64 / n / 1e3))
+                .collect();
+            (tm.steps, parts)
+        })
+    }
+
     /// Steps ``k``, ``k + 1``, ... of the loop, each with the person first (``operator``,
     /// whose ``_OperatorCore`` is ``core``: ``v = J q_dot`` into row k of
     /// ``views["robot_v"]``, the person's wrench into row k of ``views["person"]``, zero
@@ -460,7 +484,12 @@ impl PyLoopKernel {
             if let Some(e) = self.terms_error.take() {
                 return Err(e);
             }
+            let mut clock = self.timing.is_some().then(std::time::Instant::now);
             let cue = self.person_step(py, &mut person.inner, &mut host, k, t, let_go_at)?;
+            lap(&mut self.timing, &mut clock, 0);
+            if let Some(tm) = self.timing.as_mut() {
+                tm.steps += 1;
+            }
             let flags = match self.n {
                 6 => self.step_n::<6>(py, k, t, dt),
                 _ => self.step_n::<7>(py, k, t, dt),
@@ -507,6 +536,31 @@ fn col_major(src: &[f64], rows: usize, cols: usize, dst: &mut [f64]) {
         for r in 0..rows {
             dst[c * rows + r] = src[r * cols + c];
         }
+    }
+}
+
+/// Wall time by part of the native steps, nanoseconds summed (`_LoopKernel.set_timing`).
+#[derive(Default)]
+struct Timing {
+    ns: [u64; 5],
+    steps: u64,
+}
+
+/// The parts `Timing` splits a step into.
+const TIMING_PARTS: [&str; 5] = [
+    "person (J q_dot and the simulated person's step)",
+    "controller (sensor model and step_robot)",
+    "MuJoCo (mj_applyFT, mj_step2, mj_step1)",
+    "bookkeeping (constraint and unmodelled wrenches, log row)",
+    "dynamics (Pinocchio's terms of the new state)",
+];
+
+/// Adds the time since `clock` to part `i` and restarts the clock (a no-op untimed).
+fn lap(timing: &mut Option<Timing>, clock: &mut Option<std::time::Instant>, i: usize) {
+    if let (Some(tm), Some(c)) = (timing.as_mut(), clock.as_mut()) {
+        let now = std::time::Instant::now();
+        tm.ns[i] += now.duration_since(*c).as_nanos() as u64;
+        *c = now;
     }
 }
 
@@ -566,6 +620,7 @@ impl PyLoopKernel {
         t: f64,
         dt: f64,
     ) -> PyResult<u32> {
+        let mut clock = self.timing.is_some().then(std::time::Instant::now);
         let qpos = self.qpos.ptr(py)?;
         let qvel = self.qvel.ptr(py)?;
         let person = self.person.ptr(py)?;
@@ -609,6 +664,7 @@ impl PyLoopKernel {
             .map_err(|_| busy(py, "Controller"))?;
         let tau_ctrl = ctrl.robot_step_torque::<N>(py, dt, p, quat, f_h, &x, Some(&q))?;
         let tau = tau_ctrl + g;
+        lap(&mut self.timing, &mut clock, 1);
         let ended;
         // SAFETY: as above.
         unsafe {
@@ -639,6 +695,7 @@ impl PyLoopKernel {
                 ));
             }
 
+            lap(&mut self.timing, &mut clock, 2);
             // External wrench through the constraints: every constraint force MuJoCo
             // applied to the arm's joints over this step (zero where none acted), mapped
             // with the dynamically consistent inverse, as the Python loop does.
@@ -669,6 +726,7 @@ impl PyLoopKernel {
             ended = log_row[self.ended_col] > 0.5;
         }
         let flags = u32::from(ended) | (u32::from(ctrl.inner.gripper_closed()) << 1);
+        lap(&mut self.timing, &mut clock, 3);
         drop(ctrl);
 
         // The dynamics terms of the new state, for the next step.
@@ -688,6 +746,7 @@ impl PyLoopKernel {
             // Raised by the next step, as the Python loop's next Dynamics.compute would.
             self.terms_error = Some(e);
         }
+        lap(&mut self.timing, &mut clock, 4);
         Ok(flags)
     }
 
