@@ -496,7 +496,7 @@ impl PyLoopKernel {
             }?;
             t += dt;
             k += 1;
-            if k % 1000 == 0 {
+            if k.is_multiple_of(1000) {
                 // Ctrl-C (a KeyboardInterrupt) within a simulated second of steps.
                 py.check_signals()?;
             }
@@ -513,7 +513,7 @@ impl PyLoopKernel {
                 || out.fit_pending
                 || (watch_autonomy && ctrl.autonomous())
                 || (stop_cycle >= 0 && out.cycle as i64 >= stop_cycle)
-                || (progress_every > 0 && k % progress_every == 0)
+                || (progress_every > 0 && k.is_multiple_of(progress_every))
             {
                 return Ok((k, t, flags, cue));
             }
