@@ -107,9 +107,11 @@ def test_motors_with_gear_bit_for_bit(tmp_path) -> None:
 
 
 def test_v_is_numpys_matmul_to_the_last_bit() -> None:
-    """The loops compute v = J q_dot with ndarray.dot; the README's runs were measured with
-    np.matmul: the same gemv, equal to the last bit (here at 20 000 random 6 x 7 and
-    6 x 6 cases; on five whole runs when it changed)."""
+    """The Python loop computes v = J q_dot with ndarray.dot, the native loop with numpy's
+    own cblas_dgemv (progauto._blas; tests/test_operator.py checks it against
+    ndarray.dot); the README's runs were measured with np.matmul: the same gemv, equal to
+    the last bit (here at 20 000 random 6 x 7 and 6 x 6 cases; on five whole runs when it
+    changed)."""
     rng = np.random.default_rng(3)
     v1, v2 = np.zeros(6), np.zeros(6)
     for n in (7, 6):
