@@ -134,8 +134,10 @@ crates/progauto-sim/src/operator.rs with hand.rs and path.rs: the Python it repl
 operation for operation, checked bit for bit against that Python in
 tests/test_operator.py); this module documents it, validates the parameters and plans:
 each segment's intended trajectory is built here once, when it starts (about 0.3 ms),
-and handed to the native step. ``Operator.step`` from Python costs a few microseconds,
-mostly the call; ``progauto.sim``'s native loop calls the native step directly.
+and handed to the native step. ``Operator.step`` from Python costs about 10 us a step
+(benches/native_loop_ab.py's split of 2026-12-22, on the 2-core VM of BENCHMARKS.md),
+mostly the call and its argument conversion; ``progauto.sim``'s native loop calls the
+native step directly.
 """
 
 from __future__ import annotations
