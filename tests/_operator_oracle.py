@@ -5,7 +5,8 @@ tests/test_operator.py drives both with the same robot and compares every wrench
 cue and event bit for bit. Not part of the package.
 
 Renames: ``push_start_time`` and ``events`` are properties of the new class, so the
-oracle keeps ``_old_push_start_time`` and ``_old_events``.
+oracle keeps ``_old_push_start_time`` and ``_old_events``. ``_smooth01`` (the push's
+10-15-6 profile) is here too: the package has it only natively now (hand.rs).
 """
 # ruff: noqa
 # fmt: off
@@ -20,11 +21,19 @@ from numpy.typing import ArrayLike
 from progauto._core import _HandImpedance
 from progauto.operator import (
     quat_mul, rotvec_to_quat, GUIDING, OFF, PUSHING, RELEASING, Modification, MinJerkPath, Operator, OperatorParams, Task,
-    _path_length, _smooth01, min_jerk_fractions, min_jerk_via_times,
+    _path_length, min_jerk_fractions, min_jerk_via_times,
 )
 
 _INF = math.inf
 FloatArray = Any
+
+
+def _smooth01(x: float) -> float:
+    if x <= 0.0:
+        return 0.0
+    if x >= 1.0:
+        return 1.0
+    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
 
 
 class OldOperator(Operator):

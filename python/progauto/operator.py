@@ -622,14 +622,6 @@ class SegmentPlan:
     insert_at: Optional[int]
 
 
-def _smooth01(x: float) -> float:
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    return x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
-
-
 def _path_length(pos: FloatArray, quat: FloatArray) -> float:
     return float(
         np.sum(np.linalg.norm(np.diff(pos, axis=0), axis=1))

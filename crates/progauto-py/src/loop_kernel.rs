@@ -565,9 +565,9 @@ fn lap(timing: &mut Option<Timing>, clock: &mut Option<std::time::Instant>, i: u
 }
 
 impl PyLoopKernel {
-    /// The loop body before the kernel's step: `v = J q_dot` (numpy's gemv) into row k of
+    /// What comes before `step_n` in a step: `v = J q_dot` (numpy's gemv) into row k of
     /// robot_v, the person's step into row k of person (zero from `let_go_at` on, and no
-    /// cue), as simulate's native branch does in Python.
+    /// cue), as simulate's Python loop does with `ndarray.dot` and `Operator.step`.
     fn person_step(
         &mut self,
         py: Python<'_>,
