@@ -670,16 +670,27 @@ def worst_case_section(wc: dict[str, Any] | None, default_period: int | None) ->
         note = f"; code's own (per-call min over warm sessions) {us(mins['p99_9_us'])} us, {met(mins['p99_9_us'] <= GOAL_CORE_P999_US)}"
     goals.append(["Core step p99.9 <= 5 us (same 10^6 calls, raw)", f"{us(a['p99_9_us'])} us (max {us(a['max_us'])} us){note}", met(p999_ok)])
     md += (
-        f"Goals: median <= 1 us: **{us(a['p50_us'])} us, {met(a['p50_us'] <= GOAL_CORE_MEDIAN_US)}**; p99.9 <= 5 us: "
-        f"**{us(a['p99_9_us'])} us, {met(p999_ok)}**"
+        f"Goals: median <= 1 us: {us(a['p50_us'])} us, {met(a['p50_us'] <= GOAL_CORE_MEDIAN_US)}; p99.9 <= 5 us: "
+        f"{us(a['p99_9_us'])} us, {met(p999_ok)}"
         + (f" (code's own: {us(mins['p99_9_us'])} us)" if mins else "")
         + ".\n"
     )
     if not p999_ok and cal:
-        md += (
-            f"Why missed: fixed work of the same length has p99.9 {us(cal['p99_9_us'])} us on this machine, so the tail is the "
-            "machine's (shared VM, no isolated core), not the code's.\n"
-        )
+        if mins and mins["p99_9_us"] <= GOAL_CORE_P999_US:
+            # The code's own tail meets the goal: what is over it is the machine's, added to
+            # the longest cycles (a call is hit in proportion to its length).
+            md += (
+                f"Why missed: the code's own p99.9 is {us(mins['p99_9_us'])} us, within the goal; its longest cycles are "
+                f"the recomputing ones (p99 {us(a['p99_us'])} us: one cycle in `damping_update_period` recomputes the "
+                "damping's 6x6 eigendecomposition), and on this shared VM (no isolated core) interrupts and host "
+                f"preemption add to them (fixed work of {us(cal['p50_us'])} us has p99.9 {us(cal['p99_9_us'])} us here).\n"
+            )
+        else:
+            md += (
+                f"Why missed: fixed work of {us(cal['p50_us'])} us has p99.9 {us(cal['p99_9_us'])} us on this machine; "
+                + (f"the code's own p99.9 is {us(mins['p99_9_us'])} us, over the goal itself.\n" if mins else
+                   "the per-call minimum was not measured, so the code's share is not separated.\n")
+            )
     return md + "\n", goals
 
 
