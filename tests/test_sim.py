@@ -245,6 +245,17 @@ def test_cli_help_names_the_scenarios_default_pace() -> None:
         assert f"(default {scenarios.PICK_AND_PLACE_SEGMENT_S:g}," in (flag.help or ""), flag.help
 
 
+def test_cli_version_names_the_package_and_its_simulators() -> None:
+    import importlib.metadata as md
+
+    r = _cli("--version")
+    assert r.returncode == 0, r.stderr
+    out = r.stdout.strip()
+    assert out.startswith(f"progauto {pa.__version__} ("), out
+    for dist in ("mujoco", "pin", "numpy"):
+        assert f"{dist} {md.version(dist)}" in out, out
+
+
 def test_cli_segment_duration_out_of_range() -> None:
     for bad in ("-1", "0", "601", "fast"):
         r = _cli("run", "pick-and-place", "--segment-duration", bad, "--duration", "1", "--no-progress")

@@ -258,8 +258,25 @@ def _via_timing(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _version() -> str:
+    """``progauto X (mujoco Y, pin Z, numpy W)``: the installed distributions' versions,
+    read from their metadata (importing MuJoCo or Pinocchio at parse time would be slow)."""
+    from importlib import metadata
+
+    from . import __version__
+
+    def dist(name: str) -> str:
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return "not installed"
+
+    return f"progauto {__version__} (" + ", ".join(f"{d} {dist(d)}" for d in ("mujoco", "pin", "numpy")) + ")"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="progauto", description="Progressive automation in simulation (MuJoCo + Pinocchio + progauto core).")
+    p.add_argument("--version", action="version", version=_version())
     sub = p.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="pick-and-place with and without fixtures, side by side (a practised operator: --timing-std 0 unless given)")
     _common(d, duration=90.0)
