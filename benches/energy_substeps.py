@@ -68,15 +68,13 @@ def _run(args: argparse.Namespace, n_sub: int, continuous: bool) -> dict[str, An
         """The plant in ``n_sub`` substeps a period, the hand held or continuous."""
 
         def _step_trusted(self, tau: np.ndarray, wrench: np.ndarray | None) -> None:
+            # Each substep is the shipped plant step (its ctrl, mj_applyFT, mj_step2,
+            # mj_step1) at dt / n_sub; only the wrench differs when the hand is continuous.
             if n_sub == 1:
                 super()._step_trusted(tau, wrench)
                 return
             m, dd = self.model, self.data
             dt = m.opt.timestep
-            if self._ctrl_view is not None:
-                np.copyto(self._ctrl_view, tau if self._unit_gear else tau / self._gear)
-            else:
-                dd.ctrl[self._act] = tau / self._gear
             vel = np.zeros(6)  # [omega; v] at the tool point, world axes
             mujoco.mj_objectVelocity(m, dd, mujoco.mjtObj.mjOBJ_SITE, self._sid, vel, 0)
             p0, r0, vel0 = self._ee_xpos.copy(), self._ee_xmat.reshape(3, 3).copy(), vel.copy()
@@ -89,11 +87,7 @@ def _run(args: argparse.Namespace, n_sub: int, continuous: bool) -> dict[str, An
                         w = wrench.copy()
                         w[:3] += -k * (self._ee_xpos - p0) - d * (vel[3:] - vel0[3:])
                         w[3:] += -kr * rotvec(self._ee_xmat.reshape(3, 3) @ r0.T) - dr * (vel[:3] - vel0[:3])
-                    self._qfrc_applied.fill(0.0)
-                    if w is not None:
-                        mujoco.mj_applyFT(m, dd, w[:3].copy(), w[3:].copy(), self._ee_xpos, self._ee_body, self._qfrc_applied)
-                    mujoco.mj_step2(m, dd)
-                    mujoco.mj_step1(m, dd)
+                    super()._step_trusted(tau, w)
             finally:
                 m.opt.timestep = dt
 
